@@ -1,0 +1,120 @@
+"""Writing files so that a failure never leaves a partial file or clobbers an existing one.
+
+Everything is written to a dot-prefixed temporary file in the target's own folder (so the
+final rename never crosses file systems), flushed to disk, then renamed over the target with
+``os.replace``, which is atomic on POSIX and Windows.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+
+from .errors import PcaBlendError
+
+StrPath = str | os.PathLike
+
+
+def check_writable(path: StrPath, *, force: bool) -> None:
+    """Raise PcaBlendError unless ``path`` may be written: its folder exists and it does not,
+    or ``force`` allows overwriting it."""
+    target = Path(path)
+    folder = target.parent
+    if not folder.exists():
+        raise PcaBlendError(f"{path}: cannot write: folder '{folder}' does not exist")
+    if not folder.is_dir():
+        raise PcaBlendError(f"{path}: cannot write: '{folder}' is not a folder")
+    if target.is_dir():
+        raise PcaBlendError(f"{path}: cannot write: it is a folder")
+    if target.exists() and not force:
+        raise PcaBlendError(f"{path}: file exists; use --force (force=True) to overwrite it")
+
+
+def _temp_name(path: Path, suffix: str) -> tuple[int, str]:
+    """A new, empty, dot-prefixed temporary file next to ``path``: (open fd, its path)."""
+    try:
+        # ".tmp" then the suffix: writers that want an extension (".blend") find it last.
+        return tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp" + suffix, dir=path.parent)
+    except OSError as error:
+        raise PcaBlendError(f"{path}: cannot write: {error.strerror or error}") from error
+
+
+def _remove_quietly(temp_path: StrPath) -> None:
+    with contextlib.suppress(OSError):
+        os.remove(temp_path)
+
+
+def _fsync_folder(folder: Path) -> None:
+    # Makes the rename itself durable; folders cannot be opened like this on Windows.
+    if os.name != "posix":
+        return
+    with contextlib.suppress(OSError):
+        fd = os.open(folder, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+
+def replace_atomic(temp_path: StrPath, path: StrPath) -> None:
+    """Rename ``temp_path`` over ``path`` in one step; on failure remove ``temp_path``.
+
+    Raises PcaBlendError naming ``path``; the previous ``path`` is then untouched.
+    """
+    try:
+        os.replace(temp_path, path)
+    except OSError as error:
+        _remove_quietly(temp_path)
+        raise PcaBlendError(f"{path}: cannot write: {error.strerror or error}") from error
+    _fsync_folder(Path(path).parent)
+
+
+def write_text_atomic(path: StrPath, text: str, *, force: bool = False) -> None:
+    """Write ``text`` (UTF-8, line ends as given) to ``path`` atomically.
+
+    Refuses an existing file unless ``force``; on any failure no temporary file remains and
+    an existing ``path`` is untouched.
+    """
+    check_writable(path, force=force)
+    target = Path(path)
+    fd, temp_path = _temp_name(target, "")
+    try:
+        # newline="" writes the text's own line ends, so LF stays LF on Windows too.
+        with os.fdopen(fd, "w", encoding="utf-8", newline="") as handle:
+            handle.write(text)
+            handle.flush()
+            os.fsync(handle.fileno())
+    except OSError as error:
+        _remove_quietly(temp_path)
+        raise PcaBlendError(f"{path}: cannot write: {error.strerror or error}") from error
+    except BaseException:
+        _remove_quietly(temp_path)
+        raise
+    replace_atomic(temp_path, target)
+
+
+@contextlib.contextmanager
+def atomic_output(path: StrPath, *, force: bool = False, suffix: str = "") -> Iterator[str]:
+    """Yield a temporary path next to ``path`` for the caller to write; on success it
+    replaces ``path``, on an exception it is deleted and ``path`` is left as it was.
+
+    The yielded path does not exist yet (its name was reserved, then the empty file removed),
+    so a writer such as Blender's ``save_as_mainfile`` creates it fresh and makes no
+    ``.blend1`` backup of it. ``suffix`` ends the temporary name (e.g. ".blend").
+    """
+    check_writable(path, force=force)
+    target = Path(path)
+    fd, temp_path = _temp_name(target, suffix)
+    os.close(fd)
+    os.remove(temp_path)
+    try:
+        yield temp_path
+    except BaseException:
+        _remove_quietly(temp_path)
+        raise
+    if not os.path.exists(temp_path):
+        raise PcaBlendError(f"{path}: cannot write: nothing was written to the temporary file")
+    replace_atomic(temp_path, target)
