@@ -37,9 +37,18 @@ def _temp_name(path: Path, suffix: str) -> tuple[int, str]:
     """A new, empty, dot-prefixed temporary file next to ``path``: (open fd, its path)."""
     try:
         # ".tmp" then the suffix: writers that want an extension (".blend") find it last.
-        return tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp" + suffix, dir=path.parent)
+        fd, temp_path = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp" + suffix, dir=path.parent)
+        # mkstemp makes the file private (0600); an output should get the usual permissions.
+        os.chmod(temp_path, 0o666 & ~_current_umask())
+        return fd, temp_path
     except OSError as error:
         raise PcaBlendError(f"{path}: cannot write: {error.strerror or error}") from error
+
+
+def _current_umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def _remove_quietly(temp_path: StrPath) -> None:

@@ -1,0 +1,21 @@
+"""The Blender layer: settings, operators and the sidebar panel over the numpy core."""
+
+from __future__ import annotations
+
+import bpy
+
+from . import operators, panel, properties
+
+classes = (*properties.classes, *operators.classes, *panel.classes)
+
+
+def register() -> None:
+    for cls in classes:
+        bpy.utils.register_class(cls)
+    properties.register()
+
+
+def unregister() -> None:
+    properties.unregister()
+    for cls in reversed(classes):
+        bpy.utils.unregister_class(cls)

@@ -1,0 +1,231 @@
+"""Operators of the sidebar: import a pair, analyse, bake, export. Thin: validate, call, report.
+
+Work modules are imported inside ``execute`` so registering the add-on stays cheap.
+"""
+
+from __future__ import annotations
+
+import bpy
+from bpy.props import BoolProperty, StringProperty
+from bpy_extras.io_utils import ExportHelper
+
+from ..core.errors import PcaBlendError
+
+_STORED_LAYOUT = "pca_blend_skeleton"  # channels.SKELETON_PROPERTY, without importing it here
+
+
+def _settings(context):
+    return context.scene.pca_blend
+
+
+def _sources_ready(cls, context) -> bool:
+    settings = _settings(context)
+    for label, obj in (("A", settings.source_a), ("B", settings.source_b)):
+        if obj is None:
+            cls.poll_message_set(f"Pick an armature for {label} (or import a BVH pair)")
+            return False
+        if _STORED_LAYOUT not in obj:
+            cls.poll_message_set(f"'{obj.name}' was not imported by PCA Blend: use Import BVH Pair")
+            return False
+    return True
+
+
+class _Progress:
+    """Blender's progress API as a core progress callback."""
+
+    def __init__(self, context):
+        self.window_manager = context.window_manager
+
+    def __enter__(self):
+        self.window_manager.progress_begin(0, 100)
+        return self
+
+    def __call__(self, fraction: float, text: str) -> None:
+        self.window_manager.progress_update(int(100 * fraction))
+
+    def __exit__(self, *exc):
+        self.window_manager.progress_end()
+        return False
+
+
+def _run(operator, context, work) -> set[str]:
+    """Run `work(progress)`; bad input becomes an error report instead of a traceback."""
+    try:
+        with _Progress(context) as progress:
+            message = work(progress)
+    except PcaBlendError as error:
+        operator.report({'ERROR'}, str(error))
+        return {'CANCELLED'}
+    except OSError as error:
+        operator.report({'ERROR'}, f"{error.filename or ''}: {error.strerror or error}")
+        return {'CANCELLED'}
+    if message:
+        operator.report({'INFO'}, message)
+    return {'FINISHED'}
+
+
+def _analysis_inputs(context):
+    from . import pipeline
+
+    settings = _settings(context)
+    clip_a = pipeline.extract_clip(settings.source_a)
+    clip_b = pipeline.extract_clip(settings.source_b)
+    frame_count = settings.frame_count or None
+    return clip_a, clip_b, settings.base.lower(), frame_count
+
+
+def _store_analysis(settings, analysis) -> None:
+    settings.eigenvalues.clear()
+    for value in analysis.eigenvalues:
+        settings.eigenvalues.add().value = float(value)
+    settings.analysis_key = settings.current_analysis_key()
+
+
+class PCABLEND_OT_import_pair(bpy.types.Operator):
+    """Import two BVH files with Blender's importer and use them as clips A and B"""
+
+    bl_idname = "pca_blend.import_pair"
+    bl_label = "Import BVH Pair"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    filepath_a: StringProperty(name="File A", subtype='FILE_PATH')
+    filepath_b: StringProperty(name="File B", subtype='FILE_PATH')
+
+    @classmethod
+    def poll(cls, context):
+        if context.scene is None:
+            cls.poll_message_set("Needs a scene")
+            return False
+        return True
+
+    def execute(self, context):
+        from . import pipeline
+
+        settings = _settings(context)
+        path_a = bpy.path.abspath(self.filepath_a or settings.filepath_a)
+        path_b = bpy.path.abspath(self.filepath_b or settings.filepath_b)
+        if not path_a or not path_b:
+            self.report({'ERROR'}, "Choose the BVH files for A and B first")
+            return {'CANCELLED'}
+
+        def work(progress):
+            obj_a, obj_b = pipeline.import_bvh_pair(context, path_a, path_b, settings.base.lower(), progress)
+            settings.source_a, settings.source_b = obj_a, obj_b
+            settings.filepath_a, settings.filepath_b = path_a, path_b
+            settings.eigenvalues.clear()
+            return f"Imported A '{obj_a.name}' and B '{obj_b.name}'"
+
+        return _run(self, context, work)
+
+
+class PCABLEND_OT_analyze(bpy.types.Operator):
+    """Fit the PCA to clips A and B and show how much of the motion n components explain"""
+
+    bl_idname = "pca_blend.analyze"
+    bl_label = "Analyze"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    @classmethod
+    def poll(cls, context):
+        return _sources_ready(cls, context)
+
+    def execute(self, context):
+        from ..core.blend import analyze_pair, prepare_pair
+
+        settings = _settings(context)
+
+        def work(progress):
+            progress(0.1, "extract")
+            clip_a, clip_b, base, frame_count = _analysis_inputs(context)
+            progress(0.5, "analyze")
+            analysis = analyze_pair(prepare_pair(clip_a, clip_b, base=base, frame_count=frame_count))
+            _store_analysis(settings, analysis)
+            settings.n_components = analysis.n_for_sigma(settings.sigma_target)
+            return (f"K = {analysis.channel_count}; n = {settings.n_components} reaches "
+                    f"σ = {settings.sigma_reached():.4f}")
+
+        return _run(self, context, work)
+
+
+class PCABLEND_OT_bake(bpy.types.Operator):
+    """Bake the chosen recipe onto a new armature copied from the base clip's"""
+
+    bl_idname = "pca_blend.bake"
+    bl_label = "Bake Blend"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    @classmethod
+    def poll(cls, context):
+        return _sources_ready(cls, context)
+
+    def execute(self, context):
+        from ..core.blend import BlendSettings, blend_clips
+        from . import pipeline
+
+        settings = _settings(context)
+
+        def work(progress):
+            progress(0.05, "extract")
+            clip_a, clip_b, base, frame_count = _analysis_inputs(context)
+            analysed = settings.analysis_key == settings.current_analysis_key() and len(settings.eigenvalues)
+            # Without a current analysis, n comes from the σ target, as Analyze would pick it.
+            blend_settings = BlendSettings(
+                recipe=settings.recipe_text(), base=base, frame_count=frame_count,
+                n_components=settings.n_components if analysed else None,
+                sigma=None if analysed else settings.sigma_target,
+            )
+            progress(0.3, "analyze and blend")
+            result = blend_clips(clip_a, clip_b, blend_settings)
+            _store_analysis(settings, result.analysis)
+            settings.n_components = result.n_components
+            progress(0.6, "bake")
+            base_obj = settings.source_a if base == "a" else settings.source_b
+            obj = pipeline.bake_result(context, base_obj, result.clip)
+            settings.result = obj
+            for other in context.view_layer.objects:
+                other.select_set(False)
+            obj.select_set(True)
+            context.view_layer.objects.active = obj
+            return f"Baked '{obj.name}' (K = {result.analysis.channel_count}, σ = {result.sigma:.4f})"
+
+        return _run(self, context, work)
+
+
+class PCABLEND_OT_export_bvh(bpy.types.Operator, ExportHelper):
+    """Write the result armature's action as BVH, in the inputs' layout and axes"""
+
+    bl_idname = "pca_blend.export_bvh"
+    bl_label = "Export BVH"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    filename_ext = ".bvh"
+    filter_glob: StringProperty(default="*.bvh", options={'HIDDEN'})
+    overwrite: BoolProperty(name="Overwrite", default=False,
+                            description="Replace the file if it exists already")
+
+    @classmethod
+    def poll(cls, context):
+        obj = _settings(context).result
+        if obj is None:
+            cls.poll_message_set("Bake a blend first")
+            return False
+        if _STORED_LAYOUT not in obj:
+            cls.poll_message_set(f"'{obj.name}' carries no BVH layout")
+            return False
+        return True
+
+    def execute(self, context):
+        from . import pipeline
+
+        obj = _settings(context).result
+        path = bpy.path.abspath(self.filepath)
+
+        def work(progress):
+            progress(0.2, "extract")
+            pipeline.export_bvh(obj, path, force=self.overwrite)
+            return f"Wrote {path}"
+
+        return _run(self, context, work)
+
+
+classes = (PCABLEND_OT_import_pair, PCABLEND_OT_analyze, PCABLEND_OT_bake, PCABLEND_OT_export_bvh)

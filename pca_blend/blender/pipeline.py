@@ -1,0 +1,137 @@
+"""The Blender steps of a blend as plain functions: import, extract, bake, export.
+
+The operators and the batch command both call these. Each step either completes or leaves
+the file as it found it: data-blocks it created are removed again when it fails.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from typing import Iterator
+
+import bpy
+
+from ..core.bvh import read_bvh, write_bvh
+from ..core.clip import Clip
+from ..core.errors import PcaBlendError
+from ..core.skeletons import check_same_layout
+from . import channels
+
+MAX_NAME_BYTES = 63  # Blender truncates longer data-block and bone names
+
+# The data-block collections an import or bake can add to.
+_GUARDED = ("objects", "armatures", "actions")
+
+
+@contextlib.contextmanager
+def nothing_left_on_failure() -> Iterator[None]:
+    """Remove every object, armature and action created inside the block if it raises."""
+    before = {kind: {id_.as_pointer() for id_ in getattr(bpy.data, kind)} for kind in _GUARDED}
+    try:
+        yield
+    except BaseException:
+        for kind in _GUARDED:  # objects first: they use the armatures and actions
+            collection = getattr(bpy.data, kind)
+            for id_ in [i for i in collection if i.as_pointer() not in before[kind]]:
+                collection.remove(id_)
+        raise
+
+
+def check_importable(clip: Clip) -> None:
+    """Reject what Blender's BVH importer would get wrong or crash on, naming the joint."""
+    for joint in clip.skeleton.joints:
+        if len(joint.rotation_order) not in (0, 3):
+            raise PcaBlendError(
+                f"{clip.source}: joint '{joint.name}' has {len(joint.rotation_order)} rotation channels; "
+                "Blender's BVH importer needs 0 or 3"
+            )
+        if len(joint.name.encode("utf-8")) > MAX_NAME_BYTES:
+            raise PcaBlendError(
+                f"{clip.source}: joint name '{joint.name}' is longer than Blender's {MAX_NAME_BYTES} bytes"
+            )
+
+
+def read_checked(filepath: str) -> Clip:
+    """Read a BVH file with the strict core reader (Blender's importer would only raise tracebacks)."""
+    clip = read_bvh(filepath)
+    check_importable(clip)
+    if clip.frame_count == 0:
+        raise PcaBlendError(f"{filepath}: the MOTION section has no frames")
+    return clip
+
+
+def import_bvh(context: bpy.types.Context, filepath: str, clip: Clip | None = None) -> bpy.types.Object:
+    """Import one BVH file with Blender's importer (rotate mode Native) and remember its layout."""
+    clip = clip or read_checked(filepath)
+    with nothing_left_on_failure():
+        before = set(bpy.data.objects)
+        result = bpy.ops.import_anim.bvh(filepath=os.fspath(filepath), rotate_mode='NATIVE')
+        created = [o for o in bpy.data.objects if o not in before and o.type == 'ARMATURE']
+        if 'FINISHED' not in result or len(created) != 1:
+            raise PcaBlendError(f"{filepath}: Blender's BVH importer did not create an armature")
+        obj = created[0]
+        channels.store_skeleton(obj, clip)
+        return obj
+
+
+def import_bvh_pair(
+    context: bpy.types.Context, path_a: str, path_b: str, base: str = "b", progress=None
+) -> tuple[bpy.types.Object, bpy.types.Object]:
+    """Import clips A and B; the scene takes the base clip's frame rate and both clips' range."""
+    progress = progress or (lambda fraction, text: None)
+    progress(0.0, f"read {os.path.basename(path_a)}")
+    clip_a = read_checked(path_a)
+    progress(0.1, f"read {os.path.basename(path_b)}")
+    clip_b = read_checked(path_b)
+    check_same_layout(clip_a, clip_b)
+    with nothing_left_on_failure():
+        progress(0.2, f"import {os.path.basename(path_a)}")
+        obj_a = import_bvh(context, path_a, clip_a)
+        progress(0.6, f"import {os.path.basename(path_b)}")
+        obj_b = import_bvh(context, path_b, clip_b)
+    set_scene_timing(context.scene, clip_a if base == "a" else clip_b, max(clip_a.frame_count, clip_b.frame_count))
+    progress(1.0, "imported")
+    return obj_a, obj_b
+
+
+def set_scene_timing(scene: bpy.types.Scene, clip: Clip, frame_count: int) -> None:
+    """Scene frame rate from the clip's frame time (as the importer does), range 1..frame_count."""
+    fps = 1.0 / clip.frame_time
+    scene.render.fps = max(1, int(round(fps)))
+    scene.render.fps_base = scene.render.fps / fps
+    scene.frame_start = 1
+    scene.frame_end = max(1, frame_count)
+
+
+def extract_clip(obj: bpy.types.Object) -> Clip:
+    """The armature's action as a core clip, named after the file it came from."""
+    source = obj.get(channels.SOURCE_PROPERTY, "")
+    name = os.path.splitext(os.path.basename(source))[0] if source else obj.name
+    clip = channels.read_clip(obj, name=name)
+    return clip.with_motion(clip.motion, source=source or obj.name)
+
+
+def bake_result(context: bpy.types.Context, base_obj: bpy.types.Object, clip: Clip) -> bpy.types.Object:
+    """A new armature copied from the base clip's, carrying the clip in a new action.
+
+    The source armatures and their actions are left untouched.
+    """
+    with nothing_left_on_failure():
+        obj = base_obj.copy()  # shares the base's action until a new one is assigned below
+        obj.data = base_obj.data.copy()
+        obj.name = clip.name
+        obj.data.name = clip.name
+        for key in (channels.SOURCE_PROPERTY,):
+            if key in obj:
+                del obj[key]
+        context.collection.objects.link(obj)
+        channels.write_clip(obj, clip, clip.name)
+        return obj
+
+
+def export_bvh(obj: bpy.types.Object, filepath: str, *, force: bool = False) -> Clip:
+    """Re-extract the armature's action (so later edits count) and write it with the core writer."""
+    clip = channels.read_clip(obj, name=obj.name)
+    write_bvh(clip, filepath, force=force)
+    return clip

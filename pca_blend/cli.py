@@ -1,0 +1,202 @@
+"""The batch command: the panel's pipeline from a shell, under the bpy module or Blender.
+
+    python -m pca_blend A.bvh B.bvh -o OUT.bvh [options]
+    blender -b --python pca_blend/batch.py -- A.bvh B.bvh -o OUT.bvh [options]
+
+Exit status 0 on success, 2 on bad input (one line on stderr, no traceback). Every output is
+checked before any work starts and written to a temporary file first; they replace their
+targets together at the end, so a failure leaves none behind.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import os
+import sys
+import time
+
+from . import __version__
+from .core.atomic import check_writable
+from .core.blend import (
+    ALIGN_MODES, DEFAULT_BASE, DEFAULT_RECIPE, DEFAULT_SIGMA, analyze_pair, blend_pair,
+    choose_n_components, prepare_pair, BlendResult,
+)
+from .core.errors import PcaBlendError
+from .core.progress import StderrProgress
+from .core.recipes import PRESETS, parse_recipe
+from .core.report import build_report
+
+EXIT_OK = 0
+EXIT_BAD_INPUT = 2
+
+
+class _ArgumentParser(argparse.ArgumentParser):
+    def error(self, message):  # one line, exit 2, as for every other bad input
+        raise PcaBlendError(message)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _ArgumentParser(
+        prog="pca_blend",
+        description="Blend two BVH clips with PCA (Jung & Lee) and write the result.",
+    )
+    parser.add_argument("clip_a", metavar="A.bvh", help="clip A")
+    parser.add_argument("clip_b", metavar="B.bvh", help="clip B")
+    parser.add_argument("-o", "--output", required=True, metavar="OUT.bvh", help="the blended clip")
+    parser.add_argument("--recipe", default=DEFAULT_RECIPE,
+                        help=f"{'|'.join(PRESETS)} or an expression such as \"A.top + B.rest - mean\" "
+                             f"(default {DEFAULT_RECIPE})")
+    choice = parser.add_mutually_exclusive_group()
+    choice.add_argument("--n", type=int, dest="n_components", metavar="N", help="components in 'top' (0..K)")
+    choice.add_argument("--sigma", type=float, metavar="S",
+                        help=f"σ target in (0, 1]: the smallest n reaching it (default {DEFAULT_SIGMA})")
+    parser.add_argument("--base", choices=("a", "b"), default=DEFAULT_BASE,
+                        help="the clip whose timeline, root path and hierarchy the result keeps (default b)")
+    parser.add_argument("--frames", type=int, metavar="N", help="frame count of the analysis (default: the base's)")
+    parser.add_argument("--align", choices=ALIGN_MODES, default="resample", help="time alignment (default resample)")
+    parser.add_argument("--report", metavar="REPORT.json", help="write a JSON report")
+    parser.add_argument("--save-blend", metavar="OUT.blend", help="save the Blender file with inputs and result")
+    parser.add_argument("--force", action="store_true", help="replace outputs that exist already")
+    return parser
+
+
+def script_arguments(argv: list[str]) -> list[str]:
+    """The command's own arguments: after '--' under Blender, else everything after the program."""
+    if "--" in argv:
+        return argv[argv.index("--") + 1:]
+    return argv[1:]
+
+
+def _check_request(args) -> None:
+    """Everything that can be checked before any work starts."""
+    if args.sigma is not None and not 0.0 < args.sigma <= 1.0:
+        raise PcaBlendError(f"--sigma must be in (0, 1], got {args.sigma:g}")
+    if args.n_components is not None and args.n_components < 0:
+        raise PcaBlendError(f"--n must be between 0 and K, got {args.n_components}")
+    if args.frames is not None and args.frames < 2:
+        raise PcaBlendError(f"--frames must be at least 2, got {args.frames}")
+    parse_recipe(args.recipe)
+    outputs = [p for p in (args.output, args.report, args.save_blend) if p]
+    if len({os.path.realpath(p) for p in outputs}) != len(outputs):
+        raise PcaBlendError("the outputs -o, --report and --save-blend must be different files")
+    for path in outputs:
+        check_writable(path, force=args.force)
+    for path in (args.clip_a, args.clip_b):
+        if not os.path.isfile(path):
+            raise PcaBlendError(f"{path}: no such file")
+
+
+@contextlib.contextmanager
+def _staged_outputs(paths: list[str]):
+    """Temporary files beside each output; all replace their targets only if the block succeeds."""
+    staged = {path: os.path.join(os.path.dirname(os.path.abspath(path)),
+                                 f".{os.path.basename(path)}.{os.getpid()}.tmp{os.path.splitext(path)[1]}")
+              for path in paths}
+    try:
+        yield staged
+        for path, temporary in staged.items():
+            os.replace(temporary, path)
+    finally:
+        for temporary in staged.values():
+            if os.path.exists(temporary):
+                os.remove(temporary)
+
+
+def run(args, progress=None) -> dict:
+    """The pipeline: read, import, extract, analyze, bake, write. Returns the report."""
+    import bpy  # the batch command drives Blender itself
+
+    from .blender import pipeline
+    from .core.bvh import write_bvh
+
+    progress = progress or StderrProgress()
+    timings: dict[str, float] = {}
+    clock = time.perf_counter()
+
+    def stage(name: str, fraction: float) -> None:
+        nonlocal clock
+        now = time.perf_counter()
+        progress(fraction, name)
+        clock = now
+
+    def done(name: str) -> None:
+        nonlocal clock
+        now = time.perf_counter()
+        timings[name] = timings.get(name, 0.0) + now - clock
+        clock = now
+
+    _check_request(args)
+    recipe = parse_recipe(args.recipe)
+
+    stage("read", 0.0)
+    clip_a = pipeline.read_checked(args.clip_a)
+    clip_b = pipeline.read_checked(args.clip_b)
+    # Fail on a skeleton mismatch or an impossible n before Blender does any work.
+    prepare_pair(clip_a, clip_b, base=args.base, frame_count=args.frames, align=args.align)
+    K = clip_a.skeleton.rotation_columns().size
+    if args.n_components is not None and args.n_components > K:
+        raise PcaBlendError(f"--n must be between 0 and K={K}, got {args.n_components}")
+    done("read")
+
+    stage("import", 0.1)
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    context = bpy.context
+    obj_a, obj_b = pipeline.import_bvh_pair(context, args.clip_a, args.clip_b, args.base)
+    done("import")
+
+    stage("extract", 0.4)
+    source_a, source_b = pipeline.extract_clip(obj_a), pipeline.extract_clip(obj_b)
+    done("extract")
+
+    stage("analyze", 0.5)
+    pair = prepare_pair(source_a, source_b, base=args.base, frame_count=args.frames, align=args.align)
+    analysis = analyze_pair(pair)
+    n = choose_n_components(analysis, args.n_components, args.sigma)
+    blended = blend_pair(pair, analysis, recipe, n)
+    result = BlendResult(blended, pair, analysis, recipe, n, float(analysis.sigma_at(n)))
+    done("analyze")
+
+    stage("bake", 0.6)
+    base_obj = obj_a if args.base == "a" else obj_b
+    result_obj = pipeline.bake_result(context, base_obj, result.clip)
+    done("bake")
+
+    stage("write", 0.8)
+    outputs = {"bvh": os.path.abspath(args.output)}
+    if args.save_blend:
+        outputs["blend"] = os.path.abspath(args.save_blend)
+    if args.report:
+        outputs["report"] = os.path.abspath(args.report)
+    with _staged_outputs(list(outputs.values())) as staged:
+        pipeline.export_bvh(result_obj, staged[outputs["bvh"]], force=True)
+        if args.save_blend:
+            # copy=True: the session keeps no file path; a fresh name means no .blend1 backup.
+            bpy.ops.wm.save_as_mainfile(filepath=staged[outputs["blend"]], copy=True)
+        done("write")
+        report = build_report(result, timings, outputs, {
+            "pca_blend_version": __version__,
+            "blender_version": ".".join(str(v) for v in bpy.app.version),
+            "result_object": result_obj.name,
+        })
+        if args.report:
+            with open(staged[outputs["report"]], "w", encoding="utf-8") as stream:
+                json.dump(report, stream, indent=2)
+                stream.write("\n")
+    progress(1.0, f"wrote {', '.join(outputs.values())}")
+    return report
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point; `argv` excludes the program name."""
+    argv = sys.argv[1:] if argv is None else argv
+    try:
+        args = build_parser().parse_args(argv)
+        run(args)
+    except PcaBlendError as error:
+        # One line: a recipe error's caret drawing stays for the panel; its column is in line one.
+        first_line = str(error).splitlines()[0] if str(error) else type(error).__name__
+        sys.stderr.write(f"pca_blend: error: {first_line}\n")
+        return EXIT_BAD_INPUT
+    return EXIT_OK

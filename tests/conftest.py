@@ -1,0 +1,57 @@
+"""Shared fixtures: where the samples and real clips are, and a fresh empty Blender."""
+
+import os
+import tempfile
+from pathlib import Path
+
+import pytest
+
+# Importing bpy writes into Blender's user folders: keep the user's own config untouched.
+# This must happen before anything imports bpy.
+_USER_RESOURCES = tempfile.mkdtemp(prefix="pca_blend_test_blender_")
+os.environ.setdefault("BLENDER_USER_RESOURCES", _USER_RESOURCES)
+
+ROOT = Path(__file__).resolve().parent.parent
+SAMPLE_DIR = ROOT / "sample_bvh"
+
+
+def sample_files() -> list[Path]:
+    return sorted(SAMPLE_DIR.glob("*.bvh"))
+
+
+def mocap_dir() -> Path | None:
+    folder = os.environ.get("PCA_BLEND_MOCAP_DIR")
+    return Path(folder) if folder and Path(folder).is_dir() else None
+
+
+def mocap_files() -> list[Path]:
+    folder = mocap_dir()
+    return sorted(folder.glob("*.bvh")) if folder else []
+
+
+@pytest.fixture
+def samples() -> tuple[Path, Path]:
+    """The two bundled walks, A then B."""
+    return SAMPLE_DIR / "walk_a.bvh", SAMPLE_DIR / "walk_b.bvh"
+
+
+@pytest.fixture
+def mocap() -> Path:
+    folder = mocap_dir()
+    if folder is None:
+        pytest.skip("PCA_BLEND_MOCAP_DIR is not set to a folder of real clips")
+    return folder
+
+
+@pytest.fixture
+def bpy_module():
+    """The bpy module (skips where it is not installed)."""
+    return pytest.importorskip("bpy")
+
+
+@pytest.fixture
+def empty_blender(bpy_module):
+    """A fresh empty Blender for every test (references from before it are invalid)."""
+    bpy_module.ops.wm.read_factory_settings(use_empty=True)
+    yield bpy_module
+    bpy_module.ops.wm.read_factory_settings(use_empty=True)
