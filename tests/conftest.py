@@ -43,7 +43,7 @@ def mocap() -> Path:
     return folder
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")
 def bpy_module():
     """The bpy module (skips where it is not installed)."""
     return pytest.importorskip("bpy")

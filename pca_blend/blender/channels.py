@@ -187,6 +187,40 @@ def _write_curve(obj, data_path: str, index: int, group: str, frames: np.ndarray
     curve.update()
 
 
+def _rotation_columns(skeleton: Skeleton, index: int) -> list[int]:
+    joint = skeleton.joints[index]
+    return [c for c, ch in zip(skeleton.channel_columns(index), joint.channels) if ch.endswith("rotation")]
+
+
+def _pose_euler_values(obj: bpy.types.Object, clip: Clip, rests: np.ndarray) -> dict[int, np.ndarray]:
+    """Blender's (x, y, z) Euler values per rotating joint: R_pose = M0⁻¹ · R_file · M0.
+
+    Joints that share a file order and a Blender rotation mode are converted together, so the
+    cost does not grow with the number of bones one numpy call at a time.
+    """
+    skeleton = clip.skeleton
+    groups: dict[tuple[str, str], list[int]] = {}
+    for index, joint in enumerate(skeleton.joints):
+        if not joint.rotation_order:
+            continue
+        pose_bone = obj.pose.bones[joint.name]
+        if pose_bone.rotation_mode in ("QUATERNION", "AXIS_ANGLE"):
+            pose_bone.rotation_mode = joint.rotation_order[::-1]  # the Euler mode the importer uses
+        groups.setdefault((joint.rotation_order, pose_bone.rotation_mode), []).append(index)
+
+    values = {}
+    for (order, mode), indices in groups.items():
+        columns = np.array([_rotation_columns(skeleton, i) for i in indices])  # (G, 3)
+        file_rotations = euler_to_matrix(clip.motion[:, columns], order)  # (F, G, 3, 3)
+        group_rests = rests[indices]
+        pose_rotations = np.swapaxes(group_rests, -1, -2) @ file_rotations @ group_rests
+        ordered = make_continuous(matrix_to_euler(pose_rotations, mode[::-1]), mode[::-1])
+        xyz = _ordered_to_blender(ordered, mode)
+        for position, index in enumerate(indices):
+            values[index] = xyz[:, position]
+    return values
+
+
 def write_clip(obj: bpy.types.Object, clip: Clip, action_name: str, first_frame: int = 1) -> bpy.types.Action:
     """Bake the clip into a new action on the armature (keys on every frame, LINEAR).
 
@@ -196,27 +230,17 @@ def write_clip(obj: bpy.types.Object, clip: Clip, action_name: str, first_frame:
     skeleton = clip.skeleton
     rests = _rest_rotations(obj, skeleton)
     frames = np.arange(clip.frame_count, dtype=float) + first_frame
+    euler_values = _pose_euler_values(obj, clip, rests)
     action = compat.assign_new_action(obj, action_name)
-    pose_bones = obj.pose.bones
     for index, joint in enumerate(skeleton.joints):
-        pose_bone = pose_bones[joint.name]
-        columns = skeleton.channel_columns(index)
-        order = joint.rotation_order
-        if order:
-            rotation_columns = [c for c, ch in zip(columns, joint.channels) if ch.endswith("rotation")]
-            file_rotations = euler_to_matrix(clip.motion[:, rotation_columns], order)
-            pose_rotations = rests[index].T @ file_rotations @ rests[index]
-            mode = pose_bone.rotation_mode
-            if mode in ("QUATERNION", "AXIS_ANGLE"):
-                mode = pose_bone.rotation_mode = order[::-1]
-            ordered = make_continuous(matrix_to_euler(pose_rotations, mode[::-1]), mode[::-1])
-            xyz = _ordered_to_blender(ordered, mode)
+        if index in euler_values:
+            xyz = euler_values[index]
             for axis in range(3):
                 _write_curve(obj, _pose_path(joint.name, "rotation_euler"), axis, joint.name, frames, xyz[:, axis])
         if joint.has_position:
             positions = np.zeros((clip.frame_count, 3))
             positions[:] = joint.offset  # a missing position channel keeps the rest offset
-            for column, channel in zip(columns, joint.channels):
+            for column, channel in zip(skeleton.channel_columns(index), joint.channels):
                 if channel.endswith("position"):
                     positions[:, _AXIS_INDEX[channel[0]]] = clip.motion[:, column]
             locations = (positions - joint.offset) @ rests[index]  # M0⁻¹ · (p - offset), row-wise

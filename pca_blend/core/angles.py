@@ -1,0 +1,234 @@
+"""Euler angles as BVH files and Blender use them, and keeping angle channels continuous.
+
+Convention. A BVH joint whose rotation channels are listed in file order, e.g.
+``Zrotation Xrotation Yrotation`` ("ZXY", angles a0, a1, a2), has the local rotation
+``R = Rz(a0) @ Rx(a1) @ Ry(a2)`` acting on column vectors. Blender names the order in which
+the rotations are *applied*, which is the file order reversed: that joint is Blender's Euler
+mode ``'YXZ'``, and a Blender mode ``'XYZ'`` means ``R = Rz @ Ry @ Rx``.
+
+All functions are vectorised over any leading batch shape; angles are in radians.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import PcaBlendError
+
+TAU = 2.0 * np.pi
+AXES = "XYZ"
+# Below this cos(middle angle) the first and last axes line up (gimbal lock) and only their
+# combination is defined; the last angle is then set to 0.
+GIMBAL_EPSILON = 1e-12
+
+
+def _axis_indices(order: str) -> tuple[int, int, int]:
+    """Axis indices (0..2) of a Tait-Bryan order such as 'ZXY'; PcaBlendError otherwise."""
+    if not isinstance(order, str) or sorted(order.upper()) != list(AXES):
+        raise PcaBlendError(
+            f"rotation order {order!r} is not a permutation of 'XYZ' (e.g. 'ZXY')"
+        )
+    i, j, k = (AXES.index(axis) for axis in order.upper())
+    return i, j, k
+
+
+def _parity(i: int, j: int, k: int) -> float:
+    """+1 for the cyclic orders XYZ, YZX, ZXY; -1 for the others."""
+    return 1.0 if (j - i) % 3 == 1 else -1.0
+
+
+def axis_rotation(angles: np.ndarray, axis: str) -> np.ndarray:
+    """(..., 3, 3) rotations by ``angles`` (radians) about one axis 'X', 'Y' or 'Z'."""
+    angles = np.asarray(angles, dtype=float)
+    if axis.upper() not in AXES or len(axis) != 1:
+        raise PcaBlendError(f"rotation axis {axis!r} is not one of 'X', 'Y', 'Z'")
+    a = AXES.index(axis.upper())
+    b, c = (a + 1) % 3, (a + 2) % 3
+    cos, sin = np.cos(angles), np.sin(angles)
+    matrices = np.zeros(angles.shape + (3, 3))
+    matrices[..., a, a] = 1.0
+    matrices[..., b, b] = cos
+    matrices[..., c, c] = cos
+    matrices[..., b, c] = -sin
+    matrices[..., c, b] = sin
+    return matrices
+
+
+def euler_to_matrix(angles: np.ndarray, order: str) -> np.ndarray:
+    """(..., 3, 3) rotations from (..., 3) Euler angles; ``angles[..., i]`` is about ``order[i]``.
+
+    ``R = R_order[0](a0) @ R_order[1](a1) @ R_order[2](a2)`` (BVH file order).
+    """
+    angles = np.asarray(angles, dtype=float)
+    _axis_indices(order)
+    if angles.shape[-1:] != (3,):
+        raise PcaBlendError(f"Euler angles need 3 values in the last axis, got shape {angles.shape}")
+    first, middle, last = (axis_rotation(angles[..., n], order[n]) for n in range(3))
+    return first @ middle @ last
+
+
+def matrix_to_euler(matrices: np.ndarray, order: str) -> np.ndarray:
+    """(..., 3) Euler angles in file order from (..., 3, 3) rotations: the principal solution.
+
+    The middle angle lies in [-pi/2, pi/2], the others in (-pi, pi]. At gimbal lock (cos of
+    the middle angle below GIMBAL_EPSILON) the last angle is set to 0.
+    """
+    matrices = np.asarray(matrices, dtype=float)
+    if matrices.shape[-2:] != (3, 3):
+        raise PcaBlendError(f"rotation matrices need shape (..., 3, 3), got {matrices.shape}")
+    i, j, k = _axis_indices(order)
+    s = _parity(i, j, k)
+    # For R = Ri(a) Rj(b) Rk(c):  R[i,k] = s sin b,  R[j,k] = -s sin a cos b,
+    # R[k,k] = cos a cos b,  R[i,j] = -s cos b sin c,  R[i,i] = cos b cos c.
+    cos_middle = np.hypot(matrices[..., i, i], matrices[..., i, j])
+    middle = np.arctan2(s * matrices[..., i, k], cos_middle)
+    first = np.arctan2(-s * matrices[..., j, k], matrices[..., k, k])
+    last = np.arctan2(-s * matrices[..., i, j], matrices[..., i, i])
+    # Gimbal lock: with c = 0, R[:, j] = Ri(a) e_j, so R[k,j] = s sin a and R[j,j] = cos a.
+    locked = cos_middle < GIMBAL_EPSILON
+    first = np.where(locked, np.arctan2(s * matrices[..., k, j], matrices[..., j, j]), first)
+    last = np.where(locked, 0.0, last)
+    return np.stack([first, middle, last], axis=-1)
+
+
+def blender_mode_to_file_order(mode: str) -> str:
+    """The BVH channel order of a Blender Euler mode: 'YXZ' -> 'ZXY' (the reverse)."""
+    _axis_indices(mode)
+    return mode.upper()[::-1]
+
+
+def file_order_to_blender_mode(order: str) -> str:
+    """The Blender Euler mode of a BVH channel order: 'ZXY' -> 'YXZ' (the reverse)."""
+    _axis_indices(order)
+    return order.upper()[::-1]
+
+
+def _file_to_axis_permutation(order: str) -> np.ndarray:
+    """Indices that pick, for file positions 0..2, the axis value: values_xyz[..., perm]."""
+    return np.array([AXES.index(axis) for axis in order.upper()])
+
+
+def euler_from_blender(values_xyz: np.ndarray, mode: str) -> np.ndarray:
+    """(..., 3, 3) rotations from Blender ``rotation_euler`` values (indexed x, y, z).
+
+    Same as ``mathutils.Euler(values_xyz, mode).to_matrix()``.
+    """
+    values_xyz = np.asarray(values_xyz, dtype=float)
+    order = blender_mode_to_file_order(mode)
+    return euler_to_matrix(values_xyz[..., _file_to_axis_permutation(order)], order)
+
+
+def euler_to_blender(matrices: np.ndarray, mode: str) -> np.ndarray:
+    """(..., 3) Blender ``rotation_euler`` values (indexed x, y, z) of (..., 3, 3) rotations.
+
+    The principal solution of matrix_to_euler (Blender's own ``to_euler`` may return the
+    equivalent other triple when its absolute values sum smaller).
+    """
+    order = blender_mode_to_file_order(mode)
+    file_angles = matrix_to_euler(matrices, order)
+    values_xyz = np.empty_like(file_angles)
+    values_xyz[..., _file_to_axis_permutation(order)] = file_angles
+    return values_xyz
+
+
+def unwrap(values: np.ndarray, axis: int = 0) -> np.ndarray:
+    """Angles (radians) with the 2*pi jumps along ``axis`` (time) removed; first frame kept."""
+    return np.unwrap(np.asarray(values, dtype=float), axis=axis)
+
+
+def align_branch(reference: np.ndarray, other: np.ndarray) -> np.ndarray:
+    """``other`` (F_o, K) shifted per channel by the multiple of 2*pi nearest to
+    mean(reference) - mean(other), so that +179 deg and -179 deg count as 2 deg apart."""
+    reference = np.asarray(reference, dtype=float)
+    other = np.asarray(other, dtype=float)
+    if reference.shape[1:] != other.shape[1:]:
+        raise PcaBlendError(
+            f"cannot align angle channels of shapes {reference.shape} and {other.shape}: "
+            "the channel counts differ"
+        )
+    turns = np.round((reference.mean(axis=0) - other.mean(axis=0)) / TAU)
+    return other + TAU * turns
+
+
+def _nearest_branch(values: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """``values`` shifted by the multiple of 2*pi (element-wise) that brings it nearest ``target``."""
+    return values + TAU * np.round((target - values) / TAU)
+
+
+def _wrapped_distance(values: np.ndarray, previous: np.ndarray) -> np.ndarray:
+    """Squared distance of Euler triples to the previous frame's, each channel on its nearest branch."""
+    difference = values - previous
+    difference -= TAU * np.round(difference / TAU)
+    return np.sum(difference**2, axis=-1)
+
+
+def make_continuous(angles: np.ndarray, order: str) -> np.ndarray:
+    """Euler triples (F, 3) or (F, J, 3), file order, made continuous along time (axis 0).
+
+    Each frame is taken as either its own triple (a0, a1, a2) or the equivalent
+    (a0 + pi, pi - a1, a2 + pi) (same rotation), each channel on its 2*pi branch nearest the
+    previous frame, whichever lies closer to the previous frame. The first frame is kept.
+
+    That greedy choice is sequential, but the distance between two frames depends only on
+    which of the two triples each frame takes, so each frame's choice is one of four maps of
+    the previous one (keep, swap, always own, always twin), and the whole chain is found with
+    cumulative sums instead of a loop over frames.
+    """
+    angles = np.asarray(angles, dtype=float)
+    _axis_indices(order)
+    if angles.ndim < 2 or angles.shape[-1] != 3:
+        raise PcaBlendError(f"make_continuous needs angles of shape (F, 3) or (F, J, 3), got {angles.shape}")
+    twins = angles + np.array([np.pi, 0.0, np.pi])
+    twins[..., 1] = np.pi - angles[..., 1]
+    if angles.shape[0] < 2:
+        return angles.copy()
+    candidates = (angles, twins)
+    # prefers_twin[p][f-1]: does frame f pick its twin when frame f-1 took candidate p?
+    # (the twin only when strictly closer, as ties keep the frame's own triple)
+    prefers_twin = [
+        _wrapped_distance(twins[1:], candidates[p][:-1]) < _wrapped_distance(angles[1:], candidates[p][:-1])
+        for p in (0, 1)
+    ]
+    after_own, after_twin = prefers_twin
+    constant = after_own == after_twin  # the choice does not depend on the previous frame
+    swap = after_own & ~after_twin  # own -> twin, twin -> own
+    frame_count = angles.shape[0]
+    steps = np.arange(1, frame_count).reshape((-1,) + (1,) * (angles.ndim - 2))
+    # The last frame (up to f) whose choice was constant, or frame 0 (which keeps its own).
+    last_constant = np.maximum.accumulate(np.where(constant, steps, 0), axis=0)
+    start_choice = np.where(last_constant > 0,
+                            np.take_along_axis(np.concatenate([np.zeros_like(after_own[:1]), after_own]),
+                                               last_constant, axis=0),
+                            False)
+    swaps = np.cumsum(swap, axis=0)
+    swaps_at_start = np.where(last_constant > 0,
+                              np.take_along_axis(np.concatenate([np.zeros_like(swaps[:1]), swaps]),
+                                                 last_constant, axis=0),
+                              0)
+    takes_twin = start_choice ^ ((swaps - swaps_at_start) % 2 == 1)
+    chosen = angles.copy()
+    chosen[1:] = np.where(takes_twin[..., None], twins[1:], angles[1:])
+    # Each channel on the branch nearest the frame before: what np.unwrap does.
+    return np.unwrap(chosen, axis=0)
+
+
+def geodesic_angle(rotations_a: np.ndarray, rotations_b: np.ndarray) -> np.ndarray:
+    """(...) angle in radians, in [0, pi], of the rotation taking ``rotations_a`` to ``rotations_b``.
+
+    arccos((trace(Ra^T Rb) - 1) / 2), computed with atan2 of the sine (from the skew part) and
+    the cosine so that small angles keep full precision.
+    """
+    relative = np.swapaxes(np.asarray(rotations_a, dtype=float), -1, -2) @ np.asarray(
+        rotations_b, dtype=float
+    )
+    cos = (np.trace(relative, axis1=-2, axis2=-1) - 1.0) / 2.0
+    skew = np.stack(
+        [
+            relative[..., 2, 1] - relative[..., 1, 2],
+            relative[..., 0, 2] - relative[..., 2, 0],
+            relative[..., 1, 0] - relative[..., 0, 1],
+        ],
+        axis=-1,
+    )
+    sin = np.linalg.norm(skew, axis=-1) / 2.0
+    return np.arctan2(sin, np.clip(cos, -1.0, 1.0))

@@ -1,0 +1,159 @@
+"""The batch command as a user runs it: a subprocess, exit status, stderr and the files left behind."""
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from conftest import ROOT
+from pca_blend.core.bvh import read_bvh
+
+pytestmark = pytest.mark.blender
+
+REPORT_KEYS = {"K", "n", "sigma", "eigenvalues", "recipe", "expression", "frame_count", "frame_time", "base",
+               "inputs", "timings"}
+
+
+def run_command(args, tmp_path, *, as_blender_script=False):
+    """`python -m pca_blend ARGS`, or the Blender form `... pca_blend/batch.py -- ARGS`."""
+    pytest.importorskip("bpy")
+    env = dict(os.environ, BLENDER_USER_RESOURCES=str(tmp_path / "blender_user"), PYTHONPATH=str(ROOT))
+    if as_blender_script:
+        # What `blender -b --python pca_blend/batch.py -- ARGS` does: run the file as a script,
+        # with Blender's own arguments before '--'.
+        code = ("import runpy, sys; sys.argv = ['blender', '-b', '--python', 'pca_blend/batch.py', '--'] + "
+                "sys.argv[1:]; runpy.run_path('pca_blend/batch.py', run_name='__main__')")
+        command = [sys.executable, "-c", code, *map(str, args)]
+    else:
+        command = [sys.executable, "-m", "pca_blend", *map(str, args)]
+    return subprocess.run(command, cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+
+
+def _blend_contents(path):
+    """(object names, action names) of a saved .blend, opened in this process's Blender."""
+    import bpy
+
+    bpy.ops.wm.open_mainfile(filepath=str(path))
+    try:
+        return {o.name for o in bpy.data.objects}, {a.name for a in bpy.data.actions}
+    finally:
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+
+
+def outputs(tmp_path):
+    return tmp_path / "out.bvh", tmp_path / "report.json", tmp_path / "out.blend"
+
+
+def full_args(samples, tmp_path, *extra):
+    bvh, report, blend = outputs(tmp_path)
+    return [samples[0], samples[1], "-o", bvh, "--report", report, "--save-blend", blend, *extra]
+
+
+def assert_bad_input(result, tmp_path, message):
+    assert result.returncode == 2, result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert lines and message in lines[-1], result.stderr
+    assert "Traceback" not in result.stderr
+    for path in outputs(tmp_path):
+        assert not path.exists()
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")], "temporary files left behind"
+
+
+def test_blends_the_samples_into_a_bvh_a_report_and_a_blend_file(samples, tmp_path):
+    result = run_command(full_args(samples, tmp_path, "--recipe", "eq13", "--n", "4"), tmp_path)
+    assert result.returncode == 0, result.stderr
+    bvh, report_path, blend = outputs(tmp_path)
+    report = json.loads(report_path.read_text())
+    assert REPORT_KEYS <= report.keys()
+    assert (report["K"], report["n"], report["recipe"], report["base"]) == (60, 4, "eq13", "b")
+    assert len(report["eigenvalues"]) == 60
+    assert report["sigma"] == pytest.approx(sum(report["eigenvalues"][:4]) / sum(report["eigenvalues"]))
+    assert {"read", "import", "extract", "analyze", "bake", "write"} <= report["timings"].keys()
+    written, base = read_bvh(bvh), read_bvh(samples[1])
+    assert written.frame_count == base.frame_count == report["frame_count"]
+    assert written.frame_time == pytest.approx(base.frame_time)
+    np.testing.assert_allclose(written.motion[:, :3], base.motion[:, :3], atol=1e-3)  # B's root path
+    assert _blend_contents(blend) == ({"walk_a", "walk_b", "walk_a+walk_b eq13 n=4"},
+                                      {"walk_a", "walk_b", "walk_a+walk_b eq13 n=4"})
+    for stage in ("read", "import", "extract", "analyze", "bake", "write"):
+        assert f"] {stage}" in result.stderr  # progress, one line a stage
+
+
+def test_the_blender_script_form_takes_its_arguments_after_the_double_dash(samples, tmp_path):
+    bvh = tmp_path / "out.bvh"
+    result = run_command([samples[0], samples[1], "-o", bvh, "--sigma", "0.8"], tmp_path, as_blender_script=True)
+    assert result.returncode == 0, result.stderr
+    assert read_bvh(bvh).frame_count == read_bvh(samples[1]).frame_count
+
+
+def test_an_existing_output_is_refused_without_force(samples, tmp_path):
+    bvh = tmp_path / "out.bvh"
+    bvh.write_text("mine")
+    result = run_command([samples[0], samples[1], "-o", bvh], tmp_path)
+    assert result.returncode == 2
+    assert "exists" in result.stderr and "--force" in result.stderr
+    assert bvh.read_text() == "mine"
+
+
+def test_force_replaces_outputs_and_leaves_no_blend1_backup(samples, tmp_path):
+    for path in outputs(tmp_path):
+        path.write_text("old")
+    result = run_command(full_args(samples, tmp_path, "--force"), tmp_path)
+    assert result.returncode == 0, result.stderr
+    bvh, report, blend = outputs(tmp_path)
+    assert read_bvh(bvh).frame_count > 0 and json.loads(report.read_text())["K"] == 60
+    assert _blend_contents(blend)[0] >= {"walk_a", "walk_b"}
+    assert sorted(p.name for p in tmp_path.iterdir() if p.is_file()) == ["out.blend", "out.bvh", "report.json"]
+
+
+def test_a_missing_input_file_is_bad_input(samples, tmp_path):
+    result = run_command(full_args((samples[0], tmp_path / "nowhere.bvh"), tmp_path), tmp_path)
+    assert_bad_input(result, tmp_path, "nowhere.bvh")
+
+
+def test_a_malformed_bvh_is_bad_input_naming_file_and_line(samples, tmp_path):
+    broken = tmp_path / "broken.bvh"
+    broken.write_text(samples[1].read_text().replace("OFFSET", "OFSET", 3))
+    result = run_command(full_args((samples[0], broken), tmp_path), tmp_path)
+    assert_bad_input(result, tmp_path, "broken.bvh:")
+
+
+def test_a_truncated_bvh_is_bad_input(samples, tmp_path):
+    broken = tmp_path / "short.bvh"
+    broken.write_text(samples[1].read_text()[:-500])
+    result = run_command(full_args((samples[0], broken), tmp_path), tmp_path)
+    assert_bad_input(result, tmp_path, "short.bvh")
+
+
+def test_skeletons_that_differ_are_bad_input_naming_the_joint(samples, tmp_path):
+    other = tmp_path / "other.bvh"
+    other.write_text(samples[1].read_text().replace("RightHand", "RightPaw"))
+    result = run_command(full_args((samples[0], other), tmp_path), tmp_path)
+    assert_bad_input(result, tmp_path, "joint 'RightHand' is in A but not in B")
+
+
+@pytest.mark.parametrize("n", ["61", "-1"])
+def test_n_out_of_range_is_bad_input(samples, tmp_path, n):
+    result = run_command(full_args(samples, tmp_path, "--n", n), tmp_path)
+    assert_bad_input(result, tmp_path, "--n must be between 0 and K")
+
+
+@pytest.mark.parametrize("sigma", ["0", "1.5", "-0.2"])
+def test_sigma_outside_zero_one_is_bad_input(samples, tmp_path, sigma):
+    result = run_command(full_args(samples, tmp_path, "--sigma", sigma), tmp_path)
+    assert_bad_input(result, tmp_path, "--sigma must be in (0, 1]")
+
+
+def test_a_bad_recipe_is_bad_input_pointing_at_the_character(samples, tmp_path):
+    result = run_command(full_args(samples, tmp_path, "--recipe", "A.top + B.rest / 2"), tmp_path)
+    assert result.returncode == 2
+    assert "column 16" in result.stderr and "Traceback" not in result.stderr
+
+
+def test_an_output_folder_that_does_not_exist_is_refused_before_any_work(samples, tmp_path):
+    result = run_command([samples[0], samples[1], "-o", tmp_path / "no" / "out.bvh"], tmp_path)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert "] import" not in result.stderr

@@ -1,0 +1,267 @@
+"""The sidebar's operators end to end through bpy.ops, on the bundled samples."""
+
+import types
+
+import numpy as np
+import pytest
+
+from pca_blend.core.angles import euler_to_matrix, geodesic_angle
+from pca_blend.core.blend import BlendSettings, blend_clips
+from pca_blend.core.bvh import read_bvh
+
+pytestmark = pytest.mark.blender
+
+
+@pytest.fixture(scope="module")
+def addon(bpy_module):
+    """pca_blend registered once for this module, as Blender registers an enabled add-on."""
+    import pca_blend.blender as layer
+
+    layer.register()
+    yield layer
+    layer.unregister()
+
+
+@pytest.fixture
+def scene(addon, empty_blender):
+    return empty_blender.context.scene
+
+
+@pytest.fixture
+def imported(scene, samples, bpy_module):
+    path_a, path_b = samples
+    assert bpy_module.ops.pca_blend.import_pair(filepath_a=str(path_a), filepath_b=str(path_b)) == {'FINISHED'}
+    return scene.pca_blend
+
+
+def _datablocks(bpy):
+    return {kind: sorted(i.name for i in getattr(bpy.data, kind))
+            for kind in ("objects", "armatures", "actions", "meshes", "collections")}
+
+
+def _keys(obj):
+    from pca_blend.blender import compat
+
+    out = {}
+    for curve in compat.fcurves_of(obj):
+        co = np.empty(2 * len(curve.keyframe_points), dtype=np.float32)
+        curve.keyframe_points.foreach_get("co", co)
+        out[(curve.data_path, curve.array_index)] = co
+    return out
+
+
+def _max_rotation_error_deg(clip_a, clip_b):
+    worst = 0.0
+    for index, joint in enumerate(clip_a.skeleton.joints):
+        if not joint.rotation_order:
+            continue
+        columns = [c for c, ch in zip(clip_a.skeleton.channel_columns(index), joint.channels)
+                   if ch.endswith("rotation")]
+        ra = euler_to_matrix(clip_a.motion[:, columns], joint.rotation_order)
+        rb = euler_to_matrix(clip_b.motion[:, columns], joint.rotation_order)
+        worst = max(worst, float(np.degrees(geodesic_angle(ra, rb)).max()))
+    return worst
+
+
+def test_import_pair_makes_two_armatures_and_sets_the_scene_to_the_clips(imported, scene, samples):
+    clip_a, clip_b = (read_bvh(p) for p in samples)
+    assert imported.source_a.type == 'ARMATURE' and imported.source_b.type == 'ARMATURE'
+    assert imported.source_a != imported.source_b
+    assert scene.render.fps / scene.render.fps_base == pytest.approx(1.0 / clip_b.frame_time)
+    assert (scene.frame_start, scene.frame_end) == (1, max(clip_a.frame_count, clip_b.frame_count))
+
+
+def test_analyze_keeps_the_eigenvalues_and_picks_n_from_the_sigma_target(imported, bpy_module):
+    imported.sigma_target = 0.9
+    assert bpy_module.ops.pca_blend.analyze() == {'FINISHED'}
+    eigenvalues = imported.eigenvalue_list()
+    assert len(eigenvalues) == 60  # the paper's K: 20 joints x 3 rotation channels
+    assert eigenvalues == sorted(eigenvalues, reverse=True)
+    sigma = np.concatenate([[0.0], np.cumsum(eigenvalues)]) / sum(eigenvalues)
+    n = imported.n_components
+    assert sigma[n] >= 0.9 - 1e-6 and (n == 0 or sigma[n - 1] < 0.9)
+
+
+def test_changing_n_changes_the_sigma_shown_at_once(imported, bpy_module):
+    bpy_module.ops.pca_blend.analyze()
+    eigenvalues = np.array(imported.eigenvalue_list())
+    for n in (0, 1, 3, 10):
+        imported.n_components = n
+        assert imported.sigma_reached() == pytest.approx(eigenvalues[:n].sum() / eigenvalues.sum(), abs=1e-6)
+
+
+def test_setting_a_sigma_target_picks_n(imported, bpy_module):
+    bpy_module.ops.pca_blend.analyze()
+    for target in (0.5, 0.8, 0.99):
+        imported.sigma_target = target
+        assert imported.sigma_reached() >= target - 1e-6
+        imported.n_components -= 1
+        assert imported.sigma_reached() < target
+
+
+def test_bake_makes_a_new_armature_with_a_named_action_and_leaves_the_sources_alone(imported, bpy_module):
+    from pca_blend.blender import compat
+
+    sources = imported.source_a, imported.source_b
+    actions = [compat.assigned_action(o) for o in sources]
+    keys_before = [_keys(o) for o in sources]
+    imported.recipe = "eq11"
+    bpy_module.ops.pca_blend.analyze()
+    imported.n_components = 5
+    assert bpy_module.ops.pca_blend.bake() == {'FINISHED'}
+
+    result = imported.result
+    assert result not in sources and result.type == 'ARMATURE'
+    assert compat.assigned_action(result).name == "walk_a+walk_b eq11 n=5"
+    assert result.data not in (sources[0].data, sources[1].data)
+    for obj, action, before in zip(sources, actions, keys_before):
+        assert compat.assigned_action(obj) == action
+        after = _keys(obj)
+        assert after.keys() == before.keys()
+        assert all(np.array_equal(after[k], before[k]) for k in before)
+
+
+def test_bake_carries_the_core_blend_of_the_extracted_clips(imported, bpy_module):
+    from pca_blend.blender import pipeline
+
+    imported.recipe = "eq13"
+    bpy_module.ops.pca_blend.analyze()
+    imported.n_components = 4
+    bpy_module.ops.pca_blend.bake()
+    expected = blend_clips(pipeline.extract_clip(imported.source_a), pipeline.extract_clip(imported.source_b),
+                           BlendSettings(recipe="eq13", n_components=4)).clip
+    baked = pipeline.extract_clip(imported.result)
+    assert _max_rotation_error_deg(expected, baked) < 0.001
+    columns = expected.skeleton.position_columns()
+    np.testing.assert_allclose(baked.motion[:, columns], expected.motion[:, columns], atol=1e-3)
+
+
+def test_a_custom_recipe_bakes_like_its_preset(imported, bpy_module):
+    from pca_blend.blender import pipeline
+
+    bpy_module.ops.pca_blend.analyze()
+    imported.n_components = 3
+    imported.recipe = "eq11"
+    bpy_module.ops.pca_blend.bake()
+    preset = pipeline.extract_clip(imported.result)
+    imported.recipe = "CUSTOM"
+    imported.custom_recipe = "B.rest + A.top - mean"
+    bpy_module.ops.pca_blend.bake()
+    custom = pipeline.extract_clip(imported.result)
+    assert _max_rotation_error_deg(preset, custom) < 1e-6
+
+
+def test_a_bad_custom_recipe_is_reported_and_bakes_nothing(imported, bpy_module):
+    imported.recipe = "CUSTOM"
+    imported.custom_recipe = "A.top + B.rst"
+    before = _datablocks(bpy_module)
+    with pytest.raises(RuntimeError, match="unknown name 'B.rst'"):
+        bpy_module.ops.pca_blend.bake()
+    assert _datablocks(bpy_module) == before
+
+
+def test_n_beyond_k_is_reported(imported, bpy_module):
+    bpy_module.ops.pca_blend.analyze()
+    imported.n_components = 61
+    before = _datablocks(bpy_module)
+    with pytest.raises(RuntimeError, match="between 0 and K=60"):
+        bpy_module.ops.pca_blend.bake()
+    assert _datablocks(bpy_module) == before
+
+
+def test_export_writes_the_inputs_layout_and_keeps_edits_made_after_the_bake(imported, bpy_module, tmp_path,
+                                                                            samples):
+    from pca_blend.blender import compat, pipeline
+
+    bpy_module.ops.pca_blend.bake()
+    result = imported.result
+    as_baked = pipeline.extract_clip(result)
+    curve = next(c for c in compat.fcurves_of(result) if c.data_path.endswith('["Hips"].location'))
+    curve.keyframe_points[0].co[1] += 5.0  # an animator's edit after the bake
+    curve.update()
+    path = tmp_path / "out.bvh"
+    assert bpy_module.ops.pca_blend.export_bvh(filepath=str(path)) == {'FINISHED'}
+
+    written, base = read_bvh(path), read_bvh(samples[1])
+    assert [(j.name, j.parent, j.channels) for j in written.skeleton.joints] == \
+           [(j.name, j.parent, j.channels) for j in base.skeleton.joints]
+    assert written.frame_count == base.frame_count and written.frame_time == pytest.approx(base.frame_time)
+    assert _max_rotation_error_deg(as_baked, written) < 0.001
+    moved = np.linalg.norm(written.motion[0, :3] - as_baked.motion[0, :3])
+    assert moved == pytest.approx(5.0, abs=1e-3)  # the edit, in the file's axes
+    np.testing.assert_allclose(written.motion[1:, :3], as_baked.motion[1:, :3], atol=1e-3)
+
+
+def test_export_refuses_an_existing_file_without_overwrite(imported, bpy_module, tmp_path):
+    bpy_module.ops.pca_blend.bake()
+    path = tmp_path / "out.bvh"
+    path.write_text("mine")
+    with pytest.raises(RuntimeError, match="exists"):
+        bpy_module.ops.pca_blend.export_bvh(filepath=str(path))
+    assert path.read_text() == "mine"
+    assert bpy_module.ops.pca_blend.export_bvh(filepath=str(path), overwrite=True) == {'FINISHED'}
+    assert read_bvh(path).frame_count > 0
+
+
+def test_importing_a_truncated_file_is_reported_and_adds_nothing(scene, bpy_module, samples, tmp_path):
+    broken = tmp_path / "broken.bvh"
+    broken.write_text(samples[0].read_text()[:-2000])
+    before = _datablocks(bpy_module)
+    with pytest.raises(RuntimeError, match="broken.bvh"):
+        bpy_module.ops.pca_blend.import_pair(filepath_a=str(samples[0]), filepath_b=str(broken))
+    assert _datablocks(bpy_module) == before
+
+
+def test_importing_clips_of_different_skeletons_is_reported_and_adds_nothing(scene, bpy_module, samples,
+                                                                              tmp_path):
+    renamed = tmp_path / "renamed.bvh"
+    renamed.write_text(samples[1].read_text().replace("LeftHand", "LeftPaw"))
+    before = _datablocks(bpy_module)
+    with pytest.raises(RuntimeError, match="joint 'LeftHand' is in A but not in B"):
+        bpy_module.ops.pca_blend.import_pair(filepath_a=str(samples[0]), filepath_b=str(renamed))
+    assert _datablocks(bpy_module) == before
+
+
+def test_analyze_and_bake_explain_why_they_cannot_run_without_sources(scene, bpy_module):
+    assert not bpy_module.ops.pca_blend.analyze.poll()
+    assert not bpy_module.ops.pca_blend.bake.poll()
+    assert not bpy_module.ops.pca_blend.export_bvh.poll()
+
+
+def test_operators_declare_undo(addon):
+    from pca_blend.blender import operators
+
+    for cls in operators.classes:
+        assert {'REGISTER', 'UNDO'} <= cls.bl_options, cls.__name__
+
+
+class _Layout:
+    """A stand-in for UILayout that records what the panel draws."""
+
+    def __init__(self, log):
+        self.log = log
+
+    def __getattr__(self, name):
+        def record(*args, **kwargs):
+            self.log.append((name, args, kwargs))
+            return _Layout(self.log)
+        return record
+
+
+def _draw_panel(bpy):
+    from pca_blend.blender.panel import PCABLEND_PT_main
+
+    log = []
+    # draw() only uses self.layout; a real Panel cannot be made outside a region.
+    PCABLEND_PT_main.draw(types.SimpleNamespace(layout=_Layout(log)), bpy.context)
+    return log
+
+
+def test_panel_shows_k_sigma_and_the_recipe_formula(imported, bpy_module):
+    bpy_module.ops.pca_blend.analyze()
+    imported.recipe = "eq13"
+    texts = [kw.get("text", "") for name, _, kw in _draw_panel(bpy_module) if name == "label"]
+    assert any("K = 60" in t and f"{imported.sigma_reached():.4f}" in t for t in texts)
+    assert "A.rest - mean + B.top" in texts or "A.rest + B.top - mean" in texts
+    operators = [args[0] for name, args, _ in _draw_panel(bpy_module) if name == "operator"]
+    assert operators == ["pca_blend.import_pair", "pca_blend.analyze", "pca_blend.bake", "pca_blend.export_bvh"]
