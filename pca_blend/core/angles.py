@@ -60,11 +60,28 @@ def euler_to_matrix(angles: np.ndarray, order: str) -> np.ndarray:
     ``R = R_order[0](a0) @ R_order[1](a1) @ R_order[2](a2)`` (BVH file order).
     """
     angles = np.asarray(angles, dtype=float)
-    _axis_indices(order)
+    i, j, k = _axis_indices(order)
     if angles.shape[-1:] != (3,):
         raise PcaBlendError(f"Euler angles need 3 values in the last axis, got shape {angles.shape}")
-    first, middle, last = (axis_rotation(angles[..., n], order[n]) for n in range(3))
-    return first @ middle @ last
+    # Relabelling the axes (i, j, k) as (x, y, z) turns the product into Rx Ry Rz, whose
+    # entries are written out below (far quicker than stacked 3x3 products). An odd
+    # relabelling is a mirror, which turns every rotation the other way: hence the sign.
+    sign = _parity(i, j, k)
+    cos = np.cos(angles)
+    sin = sign * np.sin(angles)
+    ca, cb, cc = cos[..., 0], cos[..., 1], cos[..., 2]
+    sa, sb, sc = sin[..., 0], sin[..., 1], sin[..., 2]
+    product = (
+        (cb * cc, -cb * sc, sb),
+        (ca * sc + sa * sb * cc, ca * cc - sa * sb * sc, -sa * cb),
+        (sa * sc - ca * sb * cc, sa * cc + ca * sb * sc, ca * cb),
+    )
+    matrices = np.empty(angles.shape[:-1] + (3, 3))
+    axes = (i, j, k)  # entry (m, n) of the xyz product is entry (axes[m], axes[n]) of R
+    for m in range(3):
+        for n in range(3):
+            matrices[..., axes[m], axes[n]] = product[m][n]
+    return matrices
 
 
 def matrix_to_euler(matrices: np.ndarray, order: str) -> np.ndarray:
@@ -132,8 +149,21 @@ def euler_to_blender(matrices: np.ndarray, mode: str) -> np.ndarray:
 
 
 def unwrap(values: np.ndarray, axis: int = 0) -> np.ndarray:
-    """Angles (radians) with the 2*pi jumps along ``axis`` (time) removed; first frame kept."""
-    return np.unwrap(np.asarray(values, dtype=float), axis=axis)
+    """Angles (radians) with the 2*pi jumps along ``axis`` (time) removed; first frame kept.
+
+    Each value moves onto the branch nearest the one before it, as ``np.unwrap`` does (which
+    is several times slower on the large arrays of a bake).
+    """
+    values = np.asarray(values, dtype=float)
+    if values.shape[axis] < 2:
+        return values.copy()
+    turns = np.round(np.diff(values, axis=axis) / TAU)
+    shift = np.cumsum(turns, axis=axis)
+    result = values.copy()
+    head = [slice(None)] * values.ndim
+    head[axis] = slice(1, None)
+    result[tuple(head)] -= TAU * shift
+    return result
 
 
 def align_branch(reference: np.ndarray, other: np.ndarray) -> np.ndarray:
@@ -155,11 +185,9 @@ def _nearest_branch(values: np.ndarray, target: np.ndarray) -> np.ndarray:
     return values + TAU * np.round((target - values) / TAU)
 
 
-def _wrapped_distance(values: np.ndarray, previous: np.ndarray) -> np.ndarray:
-    """Squared distance of Euler triples to the previous frame's, each channel on its nearest branch."""
-    difference = values - previous
-    difference -= TAU * np.round(difference / TAU)
-    return np.sum(difference**2, axis=-1)
+def _wrap(values: np.ndarray) -> np.ndarray:
+    """Angles moved into [-pi, pi) by whole turns."""
+    return values - TAU * np.floor((values + np.pi) / TAU)
 
 
 def make_continuous(angles: np.ndarray, order: str) -> np.ndarray:
@@ -169,10 +197,11 @@ def make_continuous(angles: np.ndarray, order: str) -> np.ndarray:
     (a0 + pi, pi - a1, a2 + pi) (same rotation), each channel on its 2*pi branch nearest the
     previous frame, whichever lies closer to the previous frame. The first frame is kept.
 
-    That greedy choice is sequential, but the distance between two frames depends only on
-    which of the two triples each frame takes, so each frame's choice is one of four maps of
-    the previous one (keep, swap, always own, always twin), and the whole chain is found with
-    cumulative sums instead of a loop over frames.
+    That greedy choice looks sequential, but it is not: with each channel on its nearest
+    branch, a frame that takes the same kind of triple as the frame before (own after own,
+    twin after twin) lies the same distance from it either way, and so does one that
+    switches. So each frame switches kind exactly when switching is the shorter step (a tie
+    keeps the kind), and the kinds follow from a running count of switches.
     """
     angles = np.asarray(angles, dtype=float)
     _axis_indices(order)
@@ -182,34 +211,17 @@ def make_continuous(angles: np.ndarray, order: str) -> np.ndarray:
     twins[..., 1] = np.pi - angles[..., 1]
     if angles.shape[0] < 2:
         return angles.copy()
-    candidates = (angles, twins)
-    # prefers_twin[p][f-1]: does frame f pick its twin when frame f-1 took candidate p?
-    # (the twin only when strictly closer, as ties keep the frame's own triple)
-    prefers_twin = [
-        _wrapped_distance(twins[1:], candidates[p][:-1]) < _wrapped_distance(angles[1:], candidates[p][:-1])
-        for p in (0, 1)
-    ]
-    after_own, after_twin = prefers_twin
-    constant = after_own == after_twin  # the choice does not depend on the previous frame
-    swap = after_own & ~after_twin  # own -> twin, twin -> own
-    frame_count = angles.shape[0]
-    steps = np.arange(1, frame_count).reshape((-1,) + (1,) * (angles.ndim - 2))
-    # The last frame (up to f) whose choice was constant, or frame 0 (which keeps its own).
-    last_constant = np.maximum.accumulate(np.where(constant, steps, 0), axis=0)
-    start_choice = np.where(last_constant > 0,
-                            np.take_along_axis(np.concatenate([np.zeros_like(after_own[:1]), after_own]),
-                                               last_constant, axis=0),
-                            False)
-    swaps = np.cumsum(swap, axis=0)
-    swaps_at_start = np.where(last_constant > 0,
-                              np.take_along_axis(np.concatenate([np.zeros_like(swaps[:1]), swaps]),
-                                                 last_constant, axis=0),
-                              0)
-    takes_twin = start_choice ^ ((swaps - swaps_at_start) % 2 == 1)
+    step = angles[1:] - angles[:-1]
+    first = np.abs(_wrap(step[..., 0]))  # in [0, pi]; the twin's step there is pi minus it
+    last = np.abs(_wrap(step[..., 2]))
+    middle_same = _wrap(step[..., 1])  # own after own, and twin after twin
+    middle_switch = _wrap(np.pi - angles[1:, ..., 1] - angles[:-1, ..., 1])  # own <-> twin
+    stay = first**2 + middle_same**2 + last**2
+    switch = (np.pi - first) ** 2 + middle_switch**2 + (np.pi - last) ** 2
+    takes_twin = np.cumsum(switch < stay, axis=0) % 2 == 1
     chosen = angles.copy()
     chosen[1:] = np.where(takes_twin[..., None], twins[1:], angles[1:])
-    # Each channel on the branch nearest the frame before: what np.unwrap does.
-    return np.unwrap(chosen, axis=0)
+    return unwrap(chosen, axis=0)  # each channel on the branch nearest the frame before
 
 
 def geodesic_angle(rotations_a: np.ndarray, rotations_b: np.ndarray) -> np.ndarray:

@@ -1,0 +1,58 @@
+"""Forward kinematics: global joint positions of a clip, in the file's axes and units."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .angles import axis_rotation
+from .clip import POSITION_CHANNELS, ROTATION_CHANNELS, Clip
+
+
+def joint_transforms(clip: Clip) -> tuple[np.ndarray, np.ndarray]:
+    """Global positions (F, J, 3) and orientations (F, J, 3, 3) of every joint.
+
+    A joint's local translation is its OFFSET, except that position channels, where a joint
+    has them, replace the matching OFFSET component (BVH semantics: the root's channels are
+    its position; CMU 142_* files repeat the OFFSET in every joint's position channels).
+    Rotation channels compose in file order (R = R_c0 @ R_c1 @ R_c2, column vectors).
+    """
+    joints = clip.skeleton.joints
+    frame_count = clip.frame_count
+    positions = np.zeros((frame_count, len(joints), 3))
+    orientations = np.zeros((frame_count, len(joints), 3, 3))
+    # Joints come in file (depth-first) order, so a parent is always done before its children.
+    for index, joint in enumerate(joints):
+        translation = np.broadcast_to(np.asarray(joint.offset, dtype=float), (frame_count, 3)).copy()
+        local = np.broadcast_to(np.eye(3), (frame_count, 3, 3)).copy()
+        for column, channel in zip(clip.skeleton.channel_columns(index), joint.channels):
+            values = clip.motion[:, column]
+            if channel in POSITION_CHANNELS:
+                translation[:, POSITION_CHANNELS.index(channel)] = values
+            elif channel in ROTATION_CHANNELS:
+                local = local @ axis_rotation(values, channel[0])
+        if joint.parent < 0:
+            positions[:, index] = translation
+            orientations[:, index] = local
+        else:
+            parent_orientation = orientations[:, joint.parent]
+            positions[:, index] = positions[:, joint.parent] + np.einsum(
+                "fij,fj->fi", parent_orientation, translation
+            )
+            orientations[:, index] = parent_orientation @ local
+    return positions, orientations
+
+
+def joint_positions(clip: Clip) -> np.ndarray:
+    """(F, J, 3) global position of every joint, joints in skeleton order."""
+    return joint_transforms(clip)[0]
+
+
+def end_site_positions(clip: Clip) -> dict[int, np.ndarray]:
+    """Global End Site positions (F, 3), keyed by the index of the joint that carries each."""
+    positions, orientations = joint_transforms(clip)
+    return {
+        index: positions[:, index]
+        + np.einsum("fij,j->fi", orientations[:, index], np.asarray(joint.end_site, dtype=float))
+        for index, joint in enumerate(clip.skeleton.joints)
+        if joint.end_site is not None
+    }
