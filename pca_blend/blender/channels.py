@@ -175,16 +175,24 @@ def _ordered_to_blender(angles: np.ndarray, mode: str) -> np.ndarray:
     return xyz
 
 
-def _write_curve(obj, data_path: str, index: int, group: str, frames: np.ndarray, values: np.ndarray):
-    curve = compat.new_fcurve(obj, data_path, index, group)
-    points = curve.keyframe_points
-    points.add(frames.size)
-    co = np.empty(2 * frames.size, dtype=np.float32)
-    co[0::2] = frames
-    co[1::2] = values
-    points.foreach_set("co", co)
-    points.foreach_set("interpolation", np.full(frames.size, _LINEAR, dtype=np.int32))
-    curve.update()
+class _CurveWriter:
+    """Writes whole F-curves with one key per frame, reusing its buffers from curve to curve."""
+
+    def __init__(self, obj: bpy.types.Object, frames: np.ndarray):
+        self.new_fcurve = compat.fcurve_maker(obj)
+        self.count = frames.size
+        self.co = np.empty(2 * frames.size, dtype=np.float32)
+        self.co[0::2] = frames
+        self.interpolation = np.full(frames.size, _LINEAR, dtype=np.int32)
+
+    def write(self, data_path: str, index: int, group: str, values: np.ndarray) -> None:
+        curve = self.new_fcurve(data_path, index, group)
+        points = curve.keyframe_points
+        points.add(self.count)
+        self.co[1::2] = values
+        points.foreach_set("co", self.co)
+        points.foreach_set("interpolation", self.interpolation)
+        curve.update()
 
 
 def _rotation_columns(skeleton: Skeleton, index: int) -> list[int]:
@@ -232,11 +240,12 @@ def write_clip(obj: bpy.types.Object, clip: Clip, action_name: str, first_frame:
     frames = np.arange(clip.frame_count, dtype=float) + first_frame
     euler_values = _pose_euler_values(obj, clip, rests)
     action = compat.assign_new_action(obj, action_name)
+    writer = _CurveWriter(obj, frames)
     for index, joint in enumerate(skeleton.joints):
         if index in euler_values:
             xyz = euler_values[index]
             for axis in range(3):
-                _write_curve(obj, _pose_path(joint.name, "rotation_euler"), axis, joint.name, frames, xyz[:, axis])
+                writer.write(_pose_path(joint.name, "rotation_euler"), axis, joint.name, xyz[:, axis])
         if joint.has_position:
             positions = np.zeros((clip.frame_count, 3))
             positions[:] = joint.offset  # a missing position channel keeps the rest offset
@@ -245,6 +254,6 @@ def write_clip(obj: bpy.types.Object, clip: Clip, action_name: str, first_frame:
                     positions[:, _AXIS_INDEX[channel[0]]] = clip.motion[:, column]
             locations = (positions - joint.offset) @ rests[index]  # M0⁻¹ · (p - offset), row-wise
             for axis in range(3):
-                _write_curve(obj, _pose_path(joint.name, "location"), axis, joint.name, frames, locations[:, axis])
+                writer.write(_pose_path(joint.name, "location"), axis, joint.name, locations[:, axis])
     store_skeleton(obj, clip)
     return action

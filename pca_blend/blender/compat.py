@@ -7,6 +7,8 @@ F-curves through the functions here.
 
 from __future__ import annotations
 
+from typing import Callable
+
 import bpy
 from bpy_extras import anim_utils
 
@@ -61,16 +63,30 @@ def assign_new_action(obj: bpy.types.Object, name: str) -> bpy.types.Action:
     return action
 
 
-def new_fcurve(obj: bpy.types.Object, data_path: str, index: int, group_name: str) -> bpy.types.FCurve:
-    """A new F-curve on the object's assigned action, in the group `group_name`."""
+def fcurve_maker(obj: bpy.types.Object) -> Callable[[str, int, str], bpy.types.FCurve]:
+    """A function making new F-curves on the object's assigned action, each in a named group.
+
+    The channelbag (or the legacy action) is looked up once, so baking many curves stays cheap.
+    """
     action = assigned_action(obj)
     if not is_slotted():
-        return action.fcurves.new(data_path, index=index, action_group=group_name)
+        def make_legacy(data_path: str, index: int, group_name: str) -> bpy.types.FCurve:
+            return action.fcurves.new(data_path, index=index, action_group=group_name)
+        return make_legacy
+
     channelbag = _channelbag(obj, ensure=True)
-    try:
-        return channelbag.fcurves.new(data_path, index=index, group_name=group_name)
-    except TypeError:  # 4.4/4.5: no group_name; make the group and set it
+    takes_group = "group_name" in channelbag.fcurves.bl_rna.functions["new"].parameters
+
+    def make(data_path: str, index: int, group_name: str) -> bpy.types.FCurve:
+        if takes_group:
+            return channelbag.fcurves.new(data_path, index=index, group_name=group_name)
+        # 4.4/4.5: no group_name; make the group and set it
         fcurve = channelbag.fcurves.new(data_path, index=index)
-        group = channelbag.groups.get(group_name) or channelbag.groups.new(group_name)
-        fcurve.group = group
+        fcurve.group = channelbag.groups.get(group_name) or channelbag.groups.new(group_name)
         return fcurve
+    return make
+
+
+def new_fcurve(obj: bpy.types.Object, data_path: str, index: int, group_name: str) -> bpy.types.FCurve:
+    """A new F-curve on the object's assigned action, in the group `group_name`."""
+    return fcurve_maker(obj)(data_path, index, group_name)
