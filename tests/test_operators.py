@@ -265,3 +265,11 @@ def test_panel_shows_k_sigma_and_the_recipe_formula(imported, bpy_module):
     assert "A.rest - mean + B.top" in texts or "A.rest + B.top - mean" in texts
     operators = [args[0] for name, args, _ in _draw_panel(bpy_module) if name == "operator"]
     assert operators == ["pca_blend.import_pair", "pca_blend.analyze", "pca_blend.bake", "pca_blend.export_bvh"]
+
+
+def test_analyze_refuses_a_source_that_is_not_an_armature(imported, bpy_module):
+    empty = bpy_module.data.objects.new("not an armature", None)
+    bpy_module.context.scene.collection.objects.link(empty)
+    imported.source_a = empty
+    assert not bpy_module.ops.pca_blend.analyze.poll()
+    assert not bpy_module.ops.pca_blend.bake.poll()

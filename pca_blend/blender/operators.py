@@ -24,6 +24,9 @@ def _sources_ready(cls, context) -> bool:
         if obj is None:
             cls.poll_message_set(f"Pick an armature for {label} (or import a BVH pair)")
             return False
+        if obj.type != 'ARMATURE':
+            cls.poll_message_set(f"{label}: '{obj.name}' is not an armature")
+            return False
         if _STORED_LAYOUT not in obj:
             cls.poll_message_set(f"'{obj.name}' was not imported by PCA Blend: use Import BVH Pair")
             return False
@@ -208,6 +211,9 @@ class PCABLEND_OT_export_bvh(bpy.types.Operator, ExportHelper):
         obj = _settings(context).result
         if obj is None:
             cls.poll_message_set("Bake a blend first")
+            return False
+        if obj.type != 'ARMATURE':
+            cls.poll_message_set(f"Result: '{obj.name}' is not an armature")
             return False
         if _STORED_LAYOUT not in obj:
             cls.poll_message_set(f"'{obj.name}' carries no BVH layout")

@@ -22,15 +22,15 @@ BASE_ITEMS = [
 ]
 
 
-def _is_armature(_self, obj) -> bool:
-    return obj.type == 'ARMATURE'
-
-
 def _sigma_target_changed(settings, _context) -> None:
     # Setting a σ target picks n (once an analysis has given the eigenvalues).
     eigenvalues = settings.eigenvalue_list()
     if eigenvalues:
         settings["n_components"] = analysis.n_for_sigma_from_eigenvalues(eigenvalues, settings.sigma_target)
+
+
+# The object pickers take any object (the operators' poll checks for armatures): a
+# PointerProperty with a poll function crashes Python at exit under the bpy 4.2 module.
 
 
 class PCABLEND_PG_eigenvalue(bpy.types.PropertyGroup):
@@ -40,9 +40,9 @@ class PCABLEND_PG_eigenvalue(bpy.types.PropertyGroup):
 class PCABLEND_PG_settings(bpy.types.PropertyGroup):
     filepath_a: StringProperty(name="File A", subtype='FILE_PATH', description="BVH file of clip A")
     filepath_b: StringProperty(name="File B", subtype='FILE_PATH', description="BVH file of clip B")
-    source_a: PointerProperty(name="A", type=bpy.types.Object, poll=_is_armature,
+    source_a: PointerProperty(name="A", type=bpy.types.Object,
                               description="Armature carrying clip A")
-    source_b: PointerProperty(name="B", type=bpy.types.Object, poll=_is_armature,
+    source_b: PointerProperty(name="B", type=bpy.types.Object,
                               description="Armature carrying clip B")
     n_components: IntProperty(
         name="n", min=0, default=5,
@@ -67,7 +67,7 @@ class PCABLEND_PG_settings(bpy.types.PropertyGroup):
     analysis_key: StringProperty(
         name="Analysed", description="Which sources and settings the stored eigenvalues belong to",
     )
-    result: PointerProperty(name="Result", type=bpy.types.Object, poll=_is_armature,
+    result: PointerProperty(name="Result", type=bpy.types.Object,
                             description="The armature of the last bake")
 
     def eigenvalue_list(self) -> list[float]:
