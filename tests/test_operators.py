@@ -9,6 +9,8 @@ from pca_blend.core.angles import euler_to_matrix, geodesic_angle
 from pca_blend.core.blend import BlendSettings, blend_clips
 from pca_blend.core.bvh import read_bvh
 
+properties = pytest.importorskip("pca_blend.blender.properties")
+
 pytestmark = pytest.mark.blender
 
 
@@ -74,29 +76,46 @@ def test_import_pair_makes_two_armatures_and_sets_the_scene_to_the_clips(importe
 def test_analyze_keeps_the_eigenvalues_and_picks_n_from_the_sigma_target(imported, bpy_module):
     imported.sigma_target = 0.9
     assert bpy_module.ops.pca_blend.analyze() == {'FINISHED'}
-    eigenvalues = imported.eigenvalue_list()
+    eigenvalues = properties.eigenvalue_list(imported)
     assert len(eigenvalues) == 60  # the paper's K: 20 joints x 3 rotation channels
     assert eigenvalues == sorted(eigenvalues, reverse=True)
     sigma = np.concatenate([[0.0], np.cumsum(eigenvalues)]) / sum(eigenvalues)
-    n = imported.n_components
+    n = properties.effective_n(imported)
     assert sigma[n] >= 0.9 - 1e-6 and (n == 0 or sigma[n - 1] < 0.9)
 
 
 def test_changing_n_changes_the_sigma_shown_at_once(imported, bpy_module):
     bpy_module.ops.pca_blend.analyze()
-    eigenvalues = np.array(imported.eigenvalue_list())
+    imported.pick_n_by_sigma = False
+    eigenvalues = np.array(properties.eigenvalue_list(imported))
     for n in (0, 1, 3, 10):
         imported.n_components = n
-        assert imported.sigma_reached() == pytest.approx(eigenvalues[:n].sum() / eigenvalues.sum(), abs=1e-6)
+        assert properties.sigma_reached(imported) == pytest.approx(eigenvalues[:n].sum() / eigenvalues.sum(), abs=1e-6)
 
 
 def test_setting_a_sigma_target_picks_n(imported, bpy_module):
     bpy_module.ops.pca_blend.analyze()
+    imported.pick_n_by_sigma = True
+    eigenvalues = np.array(properties.eigenvalue_list(imported))
+    picked = []
     for target in (0.5, 0.8, 0.99):
         imported.sigma_target = target
-        assert imported.sigma_reached() >= target - 1e-6
-        imported.n_components -= 1
-        assert imported.sigma_reached() < target
+        n = properties.effective_n(imported)
+        assert properties.sigma_reached(imported) >= target - 1e-6
+        assert eigenvalues[:n - 1].sum() / eigenvalues.sum() < target  # the smallest such n
+        picked.append(n)
+    assert picked == sorted(picked) and picked[0] < picked[-1]
+
+
+def test_a_bake_by_sigma_target_uses_the_n_it_picks(imported, bpy_module):
+    from pca_blend.blender import compat
+
+    imported.pick_n_by_sigma = True
+    imported.sigma_target = 0.8
+    bpy_module.ops.pca_blend.analyze()
+    n = properties.effective_n(imported)
+    bpy_module.ops.pca_blend.bake()
+    assert compat.assigned_action(imported.result).name == f"walk_a+walk_b eq11 n={n}"
 
 
 def test_bake_makes_a_new_armature_with_a_named_action_and_leaves_the_sources_alone(imported, bpy_module):
@@ -107,6 +126,7 @@ def test_bake_makes_a_new_armature_with_a_named_action_and_leaves_the_sources_al
     keys_before = [_keys(o) for o in sources]
     imported.recipe = "eq11"
     bpy_module.ops.pca_blend.analyze()
+    imported.pick_n_by_sigma = False
     imported.n_components = 5
     assert bpy_module.ops.pca_blend.bake() == {'FINISHED'}
 
@@ -126,6 +146,7 @@ def test_bake_carries_the_core_blend_of_the_extracted_clips(imported, bpy_module
 
     imported.recipe = "eq13"
     bpy_module.ops.pca_blend.analyze()
+    imported.pick_n_by_sigma = False
     imported.n_components = 4
     bpy_module.ops.pca_blend.bake()
     expected = blend_clips(pipeline.extract_clip(imported.source_a), pipeline.extract_clip(imported.source_b),
@@ -140,6 +161,7 @@ def test_a_custom_recipe_bakes_like_its_preset(imported, bpy_module):
     from pca_blend.blender import pipeline
 
     bpy_module.ops.pca_blend.analyze()
+    imported.pick_n_by_sigma = False
     imported.n_components = 3
     imported.recipe = "eq11"
     bpy_module.ops.pca_blend.bake()
@@ -162,6 +184,7 @@ def test_a_bad_custom_recipe_is_reported_and_bakes_nothing(imported, bpy_module)
 
 def test_n_beyond_k_is_reported(imported, bpy_module):
     bpy_module.ops.pca_blend.analyze()
+    imported.pick_n_by_sigma = False
     imported.n_components = 61
     before = _datablocks(bpy_module)
     with pytest.raises(RuntimeError, match="between 0 and K=60"):
@@ -261,7 +284,8 @@ def test_panel_shows_k_sigma_and_the_recipe_formula(imported, bpy_module):
     bpy_module.ops.pca_blend.analyze()
     imported.recipe = "eq13"
     texts = [kw.get("text", "") for name, _, kw in _draw_panel(bpy_module) if name == "label"]
-    assert any("K = 60" in t and f"{imported.sigma_reached():.4f}" in t for t in texts)
+    assert any("K = 60" in t and f"n = {properties.effective_n(imported)}" in t and f"{properties.sigma_reached(imported):.4f}" in t
+               for t in texts)
     assert "A.rest - mean + B.top" in texts or "A.rest + B.top - mean" in texts
     operators = [args[0] for name, args, _ in _draw_panel(bpy_module) if name == "operator"]
     assert operators == ["pca_blend.import_pair", "pca_blend.analyze", "pca_blend.bake", "pca_blend.export_bvh"]

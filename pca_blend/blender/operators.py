@@ -3,13 +3,12 @@
 Work modules are imported inside ``execute`` so registering the add-on stays cheap.
 """
 
-from __future__ import annotations
-
 import bpy
 from bpy.props import BoolProperty, StringProperty
 from bpy_extras.io_utils import ExportHelper
 
 from ..core.errors import PcaBlendError
+from . import properties
 
 _STORED_LAYOUT = "pca_blend_skeleton"  # channels.SKELETON_PROPERTY, without importing it here
 
@@ -81,7 +80,7 @@ def _store_analysis(settings, analysis) -> None:
     settings.eigenvalues.clear()
     for value in analysis.eigenvalues:
         settings.eigenvalues.add().value = float(value)
-    settings.analysis_key = settings.current_analysis_key()
+    settings.analysis_key = properties.current_analysis_key(settings)
 
 
 class PCABLEND_OT_import_pair(bpy.types.Operator):
@@ -143,9 +142,10 @@ class PCABLEND_OT_analyze(bpy.types.Operator):
             progress(0.5, "analyze")
             analysis = analyze_pair(prepare_pair(clip_a, clip_b, base=base, frame_count=frame_count))
             _store_analysis(settings, analysis)
-            settings.n_components = analysis.n_for_sigma(settings.sigma_target)
-            return (f"K = {analysis.channel_count}; n = {settings.n_components} reaches "
-                    f"σ = {settings.sigma_reached():.4f}")
+            n = properties.effective_n(settings)
+            if n > analysis.channel_count:
+                return f"K = {analysis.channel_count}; n = {n} is more than K"
+            return f"K = {analysis.channel_count}; n = {n} reaches σ = {analysis.sigma_at(n):.4f}"
 
         return _run(self, context, work)
 
@@ -170,12 +170,11 @@ class PCABLEND_OT_bake(bpy.types.Operator):
         def work(progress):
             progress(0.05, "extract")
             clip_a, clip_b, base, frame_count = _analysis_inputs(context)
-            analysed = settings.analysis_key == settings.current_analysis_key() and len(settings.eigenvalues)
-            # Without a current analysis, n comes from the σ target, as Analyze would pick it.
+            by_sigma = settings.pick_n_by_sigma
             blend_settings = BlendSettings(
-                recipe=settings.recipe_text(), base=base, frame_count=frame_count,
-                n_components=settings.n_components if analysed else None,
-                sigma=None if analysed else settings.sigma_target,
+                recipe=properties.recipe_text(settings), base=base, frame_count=frame_count,
+                n_components=None if by_sigma else settings.n_components,
+                sigma=settings.sigma_target if by_sigma else None,
             )
             progress(0.3, "analyze and blend")
             result = blend_clips(clip_a, clip_b, blend_settings)

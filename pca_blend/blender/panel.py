@@ -5,6 +5,7 @@ from __future__ import annotations
 import bpy
 
 from ..core.recipes import PRESETS
+from . import properties
 from .properties import CUSTOM_RECIPE
 
 
@@ -33,15 +34,20 @@ class PCABLEND_PT_main(bpy.types.Panel):
         row.prop(settings, "base", expand=True)
         box.prop(settings, "frame_count")
         box.operator("pca_blend.analyze", icon='SORTSIZE')
-        sigma = settings.sigma_reached()
+        box.prop(settings, "pick_n_by_sigma")
+        if settings.pick_n_by_sigma:
+            box.prop(settings, "sigma_target")
+        else:
+            box.prop(settings, "n_components")
+        sigma = properties.sigma_reached(settings)
         if sigma is None:
             box.label(text="Analyze to see K and σ")
+        elif properties.effective_n(settings) > len(settings.eigenvalues):
+            box.label(text=f"n is more than K = {len(settings.eigenvalues)}", icon='ERROR')
         else:
-            box.label(text=f"K = {len(settings.eigenvalues)}   σ(n) = {sigma:.4f}")
-            if settings.analysis_key != settings.current_analysis_key():
+            box.label(text=f"K = {len(settings.eigenvalues)}   n = {properties.effective_n(settings)}   σ(n) = {sigma:.4f}")
+            if settings.analysis_key != properties.current_analysis_key(settings):
                 box.label(text="Sources or settings changed: analyze again", icon='ERROR')
-        box.prop(settings, "n_components")
-        box.prop(settings, "sigma_target")
 
         box = layout.box()
         box.label(text="Recipe", icon='NODE_COMPOSITING')

@@ -1,10 +1,8 @@
 """The add-on's settings, kept on the scene as ``scene.pca_blend``."""
 
-from __future__ import annotations
-
 import bpy
 from bpy.props import (
-    CollectionProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty, StringProperty,
+    BoolProperty, CollectionProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty, StringProperty,
 )
 
 from ..core import analysis
@@ -22,15 +20,11 @@ BASE_ITEMS = [
 ]
 
 
-def _sigma_target_changed(settings, _context) -> None:
-    # Setting a σ target picks n (once an analysis has given the eigenvalues).
-    eigenvalues = settings.eigenvalue_list()
-    if eigenvalues:
-        settings["n_components"] = analysis.n_for_sigma_from_eigenvalues(eigenvalues, settings.sigma_target)
-
-
-# The object pickers take any object (the operators' poll checks for armatures): a
-# PointerProperty with a poll function crashes Python at exit under the bpy 4.2 module.
+# No property here has a Python callback (update, poll, get, set): under the bpy 4.2 module
+# any such callback makes Python crash at exit. So the object pickers take any object (the
+# operators' poll checks for armatures), and n follows a σ target by being computed from it
+# (`effective_n`) rather than by an update function writing it. Even a plain method on a
+# PropertyGroup does it, so the helpers over the settings are functions below the class.
 
 
 class PCABLEND_PG_eigenvalue(bpy.types.PropertyGroup):
@@ -51,7 +45,10 @@ class PCABLEND_PG_settings(bpy.types.PropertyGroup):
     sigma_target: FloatProperty(
         name="σ target", min=0.0001, max=1.0, default=0.9, precision=4,
         description="Share of the variance to explain: picks the smallest n whose σ(n) reaches it",
-        update=_sigma_target_changed,
+    )
+    pick_n_by_sigma: BoolProperty(
+        name="Pick n by σ target", default=True,
+        description="Use the smallest n whose σ(n) reaches the σ target; off: give n yourself",
     )
     recipe: EnumProperty(name="Recipe", items=RECIPE_ITEMS, default="eq11")
     custom_recipe: StringProperty(
@@ -70,23 +67,41 @@ class PCABLEND_PG_settings(bpy.types.PropertyGroup):
     result: PointerProperty(name="Result", type=bpy.types.Object,
                             description="The armature of the last bake")
 
-    def eigenvalue_list(self) -> list[float]:
-        return [item.value for item in self.eigenvalues]
 
-    def sigma_reached(self) -> float | None:
-        """σ(n) for the current n, or None before an analysis."""
-        eigenvalues = self.eigenvalue_list()
-        if not eigenvalues:
-            return None
-        curve = analysis.sigma_from_eigenvalues(eigenvalues)
-        return float(curve[min(self.n_components, len(curve) - 1)])
+# Helpers over the settings live outside the PropertyGroup: see the note above.
 
-    def recipe_text(self) -> str:
-        return self.custom_recipe if self.recipe == CUSTOM_RECIPE else self.recipe
 
-    def current_analysis_key(self) -> str:
-        names = [o.name if o else "" for o in (self.source_a, self.source_b)]
-        return f"{names[0]}|{names[1]}|{self.base}|{self.frame_count}"
+def eigenvalue_list(settings: PCABLEND_PG_settings) -> list[float]:
+    return [item.value for item in settings.eigenvalues]
+
+
+def effective_n(settings: PCABLEND_PG_settings) -> int | None:
+    """The n a bake uses: picked by the σ target, or given; None if it needs an analysis."""
+    if not settings.pick_n_by_sigma:
+        return settings.n_components
+    eigenvalues = eigenvalue_list(settings)
+    if not eigenvalues:
+        return None
+    return analysis.n_for_sigma_from_eigenvalues(eigenvalues, settings.sigma_target)
+
+
+def sigma_reached(settings: PCABLEND_PG_settings) -> float | None:
+    """σ(n) for the n a bake would use, or None before an analysis."""
+    eigenvalues = eigenvalue_list(settings)
+    n = effective_n(settings)
+    if not eigenvalues or n is None:
+        return None
+    curve = analysis.sigma_from_eigenvalues(eigenvalues)
+    return float(curve[min(n, len(curve) - 1)])
+
+
+def recipe_text(settings: PCABLEND_PG_settings) -> str:
+    return settings.custom_recipe if settings.recipe == CUSTOM_RECIPE else settings.recipe
+
+
+def current_analysis_key(settings: PCABLEND_PG_settings) -> str:
+    names = [o.name if o else "" for o in (settings.source_a, settings.source_b)]
+    return f"{names[0]}|{names[1]}|{settings.base}|{settings.frame_count}"
 
 
 classes = (PCABLEND_PG_eigenvalue, PCABLEND_PG_settings)
