@@ -59,16 +59,18 @@ def test_frames_sets_only_the_resolution_of_the_analysis():
 
 def test_eq13_with_zero_components_gives_clip_a_on_a_shared_timeline():
     a, b = walk(100, 1), walk(100, 2)
-    result = blend_clips(a, b, BlendSettings(recipe="eq13", n_components=0))
+    result = blend_clips(a, b, BlendSettings(recipe="eq13", n_components=0, align_facing=False))
     np.testing.assert_allclose(result.clip.rotations, a.rotations, atol=1e-9)
 
 
 def test_eq11_with_all_components_gives_clip_a_and_eq12_gives_clip_b():
     a, b = walk(100, 1), walk(100, 2)
     k = a.rotations.shape[1]
-    np.testing.assert_allclose(blend_clips(a, b, BlendSettings(recipe="eq11", n_components=k)).clip.rotations,
+    np.testing.assert_allclose(blend_clips(a, b, BlendSettings(recipe="eq11", n_components=k,
+                                                                        align_facing=False)).clip.rotations,
                                a.rotations, atol=1e-9)
-    np.testing.assert_allclose(blend_clips(a, b, BlendSettings(recipe="eq12", n_components=k)).clip.rotations,
+    np.testing.assert_allclose(blend_clips(a, b, BlendSettings(recipe="eq12", n_components=k,
+                                                                        align_facing=False)).clip.rotations,
                                b.rotations, atol=1e-9)
 
 
@@ -77,10 +79,10 @@ def test_a_joint_at_plus_179_in_a_and_minus_179_in_b_is_two_degrees_apart():
     column = a.skeleton.rotation_columns()[4]
     a.motion[:, column] = np.radians(179.0)
     b.motion[:, column] = np.radians(-179.0)
-    pair = prepare_pair(a, b)
+    pair = prepare_pair(a, b, align_facing=False)
     k = list(a.skeleton.rotation_columns()).index(column)
     assert np.degrees(pair.a[:, k] - pair.b[:, k]) == pytest.approx(np.full(100, -2.0))
-    result = blend_clips(a, b, BlendSettings(recipe="A.top + B.rest - mean", n_components=2))
+    result = blend_clips(a, b, BlendSettings(recipe="A.top + B.rest - mean", n_components=2, align_facing=False))
     wrapped = (np.degrees(result.clip.motion[:, column]) + 180) % 360 - 180
     assert np.all(np.abs(np.abs(wrapped) - 180) < 1.01)  # stays between the two, near ±180°
 
@@ -91,7 +93,7 @@ def test_clips_wrapped_along_time_are_unwrapped_before_the_analysis():
     smooth = np.linspace(np.radians(150), np.radians(210), 100)
     a.motion[:, column] = (smooth + np.pi) % (2 * np.pi) - np.pi  # jumps from +180 to -180
     b.motion[:, column] = smooth
-    pair = prepare_pair(a, b)
+    pair = prepare_pair(a, b, align_facing=False)
     k = list(a.skeleton.rotation_columns()).index(column)
     np.testing.assert_allclose(pair.a[:, k], pair.b[:, k], atol=1e-12)
 
@@ -103,7 +105,7 @@ def test_joints_are_matched_by_name_when_the_files_list_them_in_another_order():
     # The same motion as A, with B's columns listing the joints in another order.
     by_label = {label: a.motion[:, i] for i, label in enumerate(a.skeleton.channel_labels())}
     b = Clip("b", reordered, a.frame_time, np.stack([by_label[l] for l in reordered.channel_labels()], axis=1))
-    result = blend_clips(a, b, BlendSettings(recipe="eq9", n_components=0))
+    result = blend_clips(a, b, BlendSettings(recipe="eq9", n_components=0, align_facing=False))
     expected = {label: 2 * by_label[label] for label in a.skeleton.channel_labels()}
     for i, label in enumerate(reordered.channel_labels()):
         if label.endswith("rotation"):
@@ -127,8 +129,15 @@ def test_a_rotation_order_mismatch_is_named():
 def test_a_clip_without_frames_is_rejected_by_name():
     a = walk(50, 1)
     empty = Clip("empty", a.skeleton, a.frame_time, np.zeros((0, a.skeleton.channel_count)), source="empty.bvh")
-    with pytest.raises(PcaBlendError, match="empty.bvh.*no frames"):
+    with pytest.raises(PcaBlendError, match=r"empty.bvh\) has 0 frames"):
         blend_clips(a, empty)
+
+
+def test_a_clip_of_one_frame_is_rejected_by_name():
+    a = walk(50, 1)
+    still = Clip("still", a.skeleton, a.frame_time, a.motion[:1], source="still.bvh")
+    with pytest.raises(PcaBlendError, match=r"still.bvh\) has 1 frame; a blend needs at least 2"):
+        blend_clips(still, a)
 
 
 def test_n_and_sigma_cannot_both_be_given():

@@ -76,6 +76,11 @@ def _analysis_inputs(context):
     return clip_a, clip_b, settings.base.lower(), frame_count
 
 
+def _report_warnings(operator, alignment) -> None:
+    for warning in alignment.warnings:
+        operator.report({'WARNING'}, warning)
+
+
 def _store_analysis(settings, analysis) -> None:
     settings.eigenvalues.clear()
     for value in analysis.eigenvalues:
@@ -140,7 +145,10 @@ class PCABLEND_OT_analyze(bpy.types.Operator):
             progress(0.1, "extract")
             clip_a, clip_b, base, frame_count = _analysis_inputs(context)
             progress(0.5, "analyze")
-            analysis = analyze_pair(prepare_pair(clip_a, clip_b, base=base, frame_count=frame_count))
+            pair = prepare_pair(clip_a, clip_b, base=base, frame_count=frame_count, align=settings.align,
+                                align_facing=settings.align_facing)
+            _report_warnings(self, pair.alignment)
+            analysis = analyze_pair(pair)
             _store_analysis(settings, analysis)
             n = properties.effective_n(settings)
             if n > analysis.channel_count:
@@ -173,11 +181,13 @@ class PCABLEND_OT_bake(bpy.types.Operator):
             by_sigma = settings.pick_n_by_sigma
             blend_settings = BlendSettings(
                 recipe=properties.recipe_text(settings), base=base, frame_count=frame_count,
+                align=settings.align, align_facing=settings.align_facing,
                 n_components=None if by_sigma else settings.n_components,
                 sigma=settings.sigma_target if by_sigma else None,
             )
             progress(0.3, "analyze and blend")
             result = blend_clips(clip_a, clip_b, blend_settings)
+            _report_warnings(self, result.pair.alignment)
             _store_analysis(settings, result.analysis)
             settings.n_components = result.n_components
             progress(0.6, "bake")

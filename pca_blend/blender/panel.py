@@ -32,6 +32,8 @@ class PCABLEND_PT_main(bpy.types.Panel):
         box.label(text="Analysis", icon='GRAPH')
         row = box.row(align=True)
         row.prop(settings, "base", expand=True)
+        box.prop(settings, "align")
+        box.prop(settings, "align_facing")
         box.prop(settings, "frame_count")
         box.operator("pca_blend.analyze", icon='SORTSIZE')
         box.prop(settings, "pick_n_by_sigma")

@@ -6,6 +6,7 @@ from bpy.props import (
 )
 
 from ..core import analysis
+from ..core.blend import DEFAULT_ALIGN
 from ..core.recipes import PRESETS, PRESET_DESCRIPTIONS
 
 CUSTOM_RECIPE = "CUSTOM"
@@ -13,6 +14,12 @@ CUSTOM_RECIPE = "CUSTOM"
 RECIPE_ITEMS = [
     (name, name, f"{formula}: {PRESET_DESCRIPTIONS.get(name, '')}") for name, formula in PRESETS.items()
 ] + [(CUSTOM_RECIPE, "Custom", "Your own weighted sum of terms, typed below")]
+
+ALIGN_ITEMS = [
+    ('resample', "Resample", "Stretch both whole clips onto one timeline"),
+    ('cycle', "Gait cycles", "Pair frames by gait phase: cut whole cycles at heel strikes, 60 frames each"),
+    ('dtw', "Time warp", "Warp the other clip onto the base clip's timeline (dynamic time warping)"),
+]
 
 BASE_ITEMS = [
     ('A', "A", "The result keeps clip A's timeline, root path and hierarchy"),
@@ -56,9 +63,17 @@ class PCABLEND_PG_settings(bpy.types.PropertyGroup):
         description="Weighted sum of A, B, A.top, A.rest, B.top, B.rest and mean",
     )
     base: EnumProperty(name="Base", items=BASE_ITEMS, default='B')
+    align: EnumProperty(name="Align", items=ALIGN_ITEMS, default=DEFAULT_ALIGN,
+                        description="How the frames of the two clips are paired for the analysis")
+    align_facing: BoolProperty(
+        name="Align facing", default=True,
+        description="Blend without each clip's heading and give the result the base clip's "
+                    "(off: blend the headings too, as the paper does)",
+    )
     frame_count: IntProperty(
         name="Frames", min=0, default=0,
-        description="Frame count of the analysis (0: the base clip's own)",
+        description="Frame count of the analysis, per cycle when aligning gait cycles "
+                    "(0: the base clip's own, or 60 per cycle)",
     )
     eigenvalues: CollectionProperty(type=PCABLEND_PG_eigenvalue)
     analysis_key: StringProperty(
@@ -101,7 +116,7 @@ def recipe_text(settings: PCABLEND_PG_settings) -> str:
 
 def current_analysis_key(settings: PCABLEND_PG_settings) -> str:
     names = [o.name if o else "" for o in (settings.source_a, settings.source_b)]
-    return f"{names[0]}|{names[1]}|{settings.base}|{settings.frame_count}"
+    return f"{names[0]}|{names[1]}|{settings.base}|{settings.frame_count}|{settings.align}|{settings.align_facing}"
 
 
 classes = (PCABLEND_PG_eigenvalue, PCABLEND_PG_settings)

@@ -10,19 +10,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .alignment import ALIGN_MODES, Alignment, align as align_frames
 from .analysis import Analysis, fit_pca
-from .angles import align_branch, unwrap
+from .angles import unwrap
 from .clip import Clip
 from .errors import PcaBlendError
 from .recipes import Recipe, evaluate_recipe, parse_recipe
 from .skeletons import check_same_layout, rotation_columns_matching
-from .timing import resample
 
-ALIGN_MODES = ("resample",)
 BASES = ("a", "b")
 DEFAULT_RECIPE = "eq11"
 DEFAULT_SIGMA = 0.9
 DEFAULT_BASE = "b"  # as in the paper: the result takes B's root translation
+DEFAULT_ALIGN = "resample"
 
 
 @dataclass(frozen=True)
@@ -33,24 +33,35 @@ class BlendSettings:
     n_components: int | None = None
     sigma: float | None = None
     base: str = DEFAULT_BASE
-    frame_count: int | None = None  # resolution of the analysis; None: the base clip's
-    align: str = "resample"
+    frame_count: int | None = None  # resolution of the analysis (frames per cycle for 'cycle')
+    align: str = DEFAULT_ALIGN
+    align_facing: bool = True  # analyse without each clip's heading; the result takes the base's
 
 
 @dataclass(frozen=True)
 class PreparedPair:
-    """Two clips made comparable: unwrapped, on one branch, resampled to one frame count."""
+    """Two clips made comparable: heading split off, unwrapped, on one branch, time-aligned."""
 
     clip_a: Clip
     clip_b: Clip
     base: str
-    a: np.ndarray  # (frame_count, K) rotations of A in radians, A's column order
-    b: np.ndarray  # (frame_count, K) rotations of B, lined up with A's columns
+    alignment: Alignment
     b_columns: np.ndarray  # B's rotation columns (motion indices) in A's column order
+    base_heading: np.ndarray | None  # (F_base,) the base clip's heading, if facing is aligned
+    euler_repairs: tuple[str, ...] = ()  # joints whose Euler triples were switched near gimbal lock
+
+    @property
+    def a(self) -> np.ndarray:
+        """(N, K) rotations of A the PCA is fitted to."""
+        return self.alignment.a_fit
+
+    @property
+    def b(self) -> np.ndarray:
+        return self.alignment.b_fit
 
     @property
     def frame_count(self) -> int:
-        return int(self.a.shape[0])
+        return self.alignment.frame_count
 
     @property
     def base_clip(self) -> Clip:
@@ -80,17 +91,21 @@ class BlendResult:
 
 def _check_clip(clip: Clip, label: str) -> None:
     where = clip.source or clip.name
-    if clip.frame_count == 0:
-        raise PcaBlendError(f"clip {label} ({where}) has no frames")
+    if clip.frame_count < 2:
+        count = clip.frame_count
+        raise PcaBlendError(f"clip {label} ({where}) has {count} frame{'' if count == 1 else 's'}; "
+                            "a blend needs at least 2")
     if clip.skeleton.rotation_columns().size == 0:
         raise PcaBlendError(f"clip {label} ({where}) has no rotation channels to analyse")
+    if not np.isfinite(clip.motion).all():
+        raise PcaBlendError(f"clip {label} ({where}) holds values that are not finite numbers")
 
 
 def prepare_pair(
     clip_a: Clip, clip_b: Clip, *, base: str = DEFAULT_BASE, frame_count: int | None = None,
-    align: str = "resample",
+    align: str = DEFAULT_ALIGN, align_facing: bool = True,
 ) -> PreparedPair:
-    """Check the skeletons and bring both clips' rotations onto one common frame count."""
+    """Check the skeletons and pair the two clips' frames for the analysis."""
     if base not in BASES:
         raise PcaBlendError(f"base must be 'a' or 'b', got {base!r}")
     if align not in ALIGN_MODES:
@@ -98,16 +113,34 @@ def prepare_pair(
     _check_clip(clip_a, "A")
     _check_clip(clip_b, "B")
     check_same_layout(clip_a, clip_b)
-    base_clip = clip_a if base == "a" else clip_b
-    count = base_clip.frame_count if frame_count is None else int(frame_count)
-    if count < 2:
-        raise PcaBlendError(f"the analysis needs at least 2 frames, got frame count {count}")
+    if frame_count is not None and int(frame_count) < 2:
+        raise PcaBlendError(f"the analysis needs at least 2 frames, got frame count {frame_count}")
+
+    base_heading = None
+    work_a, work_b = clip_a, clip_b
+    if align_facing:
+        from .facing import remove_heading
+
+        # Frame by frame, before any resampling: blend the turn-free rest, so that (eq9 above
+        # all) the heading both clips share is not added twice.
+        work_a, heading_a = remove_heading(clip_a)
+        work_b, heading_b = remove_heading(clip_b)
+        base_heading = heading_a if base == "a" else heading_b
 
     b_columns = rotation_columns_matching(clip_a, clip_b)
-    a = unwrap(clip_a.rotations)
-    # METHOD.md: one branch for both clips, so +179° in A and -179° in B are 2° apart.
-    b = align_branch(a, unwrap(clip_b.motion[:, b_columns]))
-    return PreparedPair(clip_a, clip_b, base, resample(a, count), resample(b, count), b_columns)
+    a = unwrap(work_a.rotations)
+    b = unwrap(work_b.motion[:, b_columns])
+    a, b, repairs = _stabilise(clip_a, a, b)
+    alignment = align_frames(align, work_a, work_b, a, b, base, None if frame_count is None else int(frame_count))
+    return PreparedPair(clip_a, clip_b, base, alignment, b_columns, base_heading, repairs)
+
+
+def _stabilise(clip_a: Clip, a: np.ndarray, b: np.ndarray):
+    """Euler triples kept continuous near gimbal lock, and B on A's branch (METHOD.md)."""
+    from .gimbal import rotation_triples, stabilise_pair
+
+    a, b, repair = stabilise_pair(a, b, rotation_triples(clip_a.skeleton))
+    return a, b, tuple(repair.labels)
 
 
 def analyze_pair(pair: PreparedPair) -> Analysis:
@@ -126,16 +159,31 @@ def choose_n_components(analysis: Analysis, n_components: int | None, sigma: flo
 
 def blend_pair(pair: PreparedPair, analysis: Analysis, recipe: Recipe, n_components: int,
                name: str | None = None) -> Clip:
-    """Apply the recipe and map the blend back onto the base clip's own frames and hierarchy."""
-    blended = evaluate_recipe(recipe, analysis, pair.a, pair.b, n_components)
+    """Apply the recipe on the base clip's own frames (each paired with the other clip's),
+    keeping the base's timeline, root path and hierarchy, and its heading."""
+    alignment = pair.alignment
+    blended = evaluate_recipe(recipe, analysis, alignment.a_on_base, alignment.b_on_base, n_components)
     base_clip = pair.base_clip
-    on_base_frames = resample(blended, base_clip.frame_count)
     motion = base_clip.motion.copy()
     columns = base_clip.skeleton.rotation_columns() if pair.base == "a" else pair.b_columns
-    motion[:, columns] = on_base_frames
-    return base_clip.with_motion(
+    motion[:, columns] = blended
+    clip = base_clip.with_motion(
         motion, name=name or result_name(pair.clip_a, pair.clip_b, recipe, n_components), source=""
     )
+    if pair.base_heading is not None:
+        from .facing import apply_heading
+
+        # The base's own root values as reference, so the result stays on the file's Euler branch.
+        reference = base_clip.motion[:, _root_rotation_columns(base_clip)]
+        clip = apply_heading(clip, pair.base_heading, reference=reference)
+    return clip
+
+
+def _root_rotation_columns(clip: Clip) -> list[int]:
+    skeleton = clip.skeleton
+    root = next(i for i, joint in enumerate(skeleton.joints) if joint.parent == -1)
+    return [c for c, channel in zip(skeleton.channel_columns(root), skeleton.joints[root].channels)
+            if channel.endswith("rotation")]
 
 
 def result_name(clip_a: Clip, clip_b: Clip, recipe: Recipe, n_components: int) -> str:
@@ -147,7 +195,7 @@ def blend_clips(clip_a: Clip, clip_b: Clip, settings: BlendSettings = BlendSetti
     """The whole method of METHOD.md on two clips."""
     recipe = parse_recipe(settings.recipe)
     pair = prepare_pair(clip_a, clip_b, base=settings.base, frame_count=settings.frame_count,
-                        align=settings.align)
+                        align=settings.align, align_facing=settings.align_facing)
     analysis = analyze_pair(pair)
     n = choose_n_components(analysis, settings.n_components, settings.sigma)
     clip = blend_pair(pair, analysis, recipe, n)

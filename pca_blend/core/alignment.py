@@ -1,0 +1,155 @@
+"""Time alignment: which frames of the two clips the analysis pairs, and where on the other
+clip each of the base clip's own frames falls.
+
+Whatever the mode, alignment only pairs frames. The PCA is fitted to the paired frames
+(`a_fit`, `b_fit`), and the blend is then evaluated on the base clip's own frames, each with
+the other clip sampled at its paired time, so the result keeps the base's frame time,
+duration and root path. Times are in seconds, so clips of different frame rates align.
+
+- ``resample``: both clips' whole durations are stretched onto one another (the paper's
+  simple case) and resampled to a common frame count for the fit.
+- ``cycle``: gait cycles found from foot contacts are cut from each clip and every cycle
+  is time-normalised to a fixed frame count (60, as in the paper); frames pair by gait phase.
+- ``dtw``: dynamic time warping of the other clip onto the base clip's timeline.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .clip import Clip
+from .errors import PcaBlendError
+from .timing import resample
+
+ALIGN_MODES = ("resample", "cycle", "dtw")
+CYCLE_FRAMES = 60  # the paper time-normalises each gait cycle to 60 frames
+
+
+@dataclass(frozen=True)
+class Alignment:
+    """The frames of A and B that the analysis pairs, and the base's frames paired with the other's."""
+
+    mode: str  # the mode used (after any fallback)
+    a_fit: np.ndarray  # (N_a, K) rotations of A the PCA is fitted to
+    b_fit: np.ndarray  # (N_b, K) rotations of B, lined up with A's columns
+    a_on_base: np.ndarray  # (F_base, K) A on the base clip's frames
+    b_on_base: np.ndarray  # (F_base, K) B on the base clip's frames
+    other_times: np.ndarray  # (F_base,) seconds in the other clip paired with each base frame
+    warnings: tuple[str, ...] = ()
+    details: dict = field(default_factory=dict)
+
+    @property
+    def frame_count(self) -> int:
+        """Frames per clip in the analysis (A's, where the two differ)."""
+        return int(self.a_fit.shape[0])
+
+
+def sample_frames(values: np.ndarray, positions: np.ndarray) -> np.ndarray:
+    """Rows of `values` (F, C) at fractional frame positions, linearly, clamped to the ends."""
+    values = np.asarray(values, dtype=float)
+    positions = np.clip(np.asarray(positions, dtype=float), 0.0, values.shape[0] - 1)
+    low = np.floor(positions).astype(int)
+    high = np.minimum(low + 1, values.shape[0] - 1)
+    weight = (positions - low)[:, None]
+    return values[low] * (1.0 - weight) + values[high] * weight
+
+
+def _on_base(base: str, base_rotations: np.ndarray, other_sampled: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    return (base_rotations, other_sampled) if base == "a" else (other_sampled, base_rotations)
+
+
+def align_resample(clip_a: Clip, clip_b: Clip, a: np.ndarray, b: np.ndarray, base: str,
+                   frame_count: int | None) -> Alignment:
+    """Both clips' whole durations on one normalised timeline."""
+    base_clip, other_clip = (clip_a, clip_b) if base == "a" else (clip_b, clip_a)
+    base_rot, other_rot = (a, b) if base == "a" else (b, a)
+    count = base_clip.frame_count if frame_count is None else frame_count
+    fraction = np.linspace(0.0, 1.0, base_clip.frame_count) if base_clip.frame_count > 1 else np.zeros(1)
+    other_positions = fraction * (other_clip.frame_count - 1)
+    a_on_base, b_on_base = _on_base(base, base_rot, sample_frames(other_rot, other_positions))
+    return Alignment("resample", resample(a, count), resample(b, count), a_on_base, b_on_base,
+                     other_positions * other_clip.frame_time)
+
+
+def _normalised_cycles(rotations: np.ndarray, boundaries: np.ndarray, frames_per_cycle: int) -> np.ndarray:
+    """Each whole cycle resampled to `frames_per_cycle` frames (the last frame of a cycle is the
+    next one's first, so it is left out), stacked."""
+    pieces = []
+    for start, end in zip(boundaries[:-1], boundaries[1:]):
+        positions = start + (end - start) * np.arange(frames_per_cycle) / frames_per_cycle
+        pieces.append(sample_frames(_looped(rotations), positions))
+    return np.concatenate(pieces, axis=0)
+
+
+def _looped(rotations: np.ndarray) -> np.ndarray:
+    # Cycles of a looping clip may run past its last frame into its start again.
+    return np.concatenate([rotations, rotations, rotations[:1]], axis=0)
+
+
+def align_cycle(clip_a: Clip, clip_b: Clip, a: np.ndarray, b: np.ndarray, base: str,
+                frame_count: int | None) -> Alignment:
+    """Frames paired by gait phase; each whole cycle time-normalised for the fit."""
+    from .cycles import find_cycles, frame_at_phase, phase_of_frames
+
+    cycles_a, cycles_b = find_cycles(clip_a), find_cycles(clip_b)
+    missing = [f"{label} ({clip.source or clip.name})" for label, clip, cycles in
+               (("A", clip_a, cycles_a), ("B", clip_b, cycles_b)) if cycles is None]
+    if missing:
+        fallback = align_resample(clip_a, clip_b, a, b, base, frame_count)
+        warning = (f"no whole gait cycle found in {' and '.join(missing)}; "
+                   "aligned by resampling the whole clips instead")
+        return Alignment(fallback.mode, fallback.a_fit, fallback.b_fit, fallback.a_on_base, fallback.b_on_base,
+                         fallback.other_times, (warning,), {"requested": "cycle"})
+    frames_per_cycle = CYCLE_FRAMES if frame_count is None else frame_count
+    base_clip, other_clip = (clip_a, clip_b) if base == "a" else (clip_b, clip_a)
+    base_cycles, other_cycles = (cycles_a, cycles_b) if base == "a" else (cycles_b, cycles_a)
+    base_rot, other_rot = (a, b) if base == "a" else (b, a)
+
+    phase = phase_of_frames(base_cycles, base_clip.frame_count)
+    other_positions = np.asarray(frame_at_phase(other_cycles, phase), dtype=float)
+    # A looping clip's phase may fall past its last frame: continue from its start.
+    looped_positions = np.mod(other_positions, other_clip.frame_count) if other_cycles.cyclic else other_positions
+    other_sampled = sample_frames(_looped(other_rot) if other_cycles.cyclic else other_rot, looped_positions)
+    a_on_base, b_on_base = _on_base(base, base_rot, other_sampled)
+    details = {
+        "cycles_a": int(cycles_a.count), "cycles_b": int(cycles_b.count),
+        "cyclic_a": bool(cycles_a.cyclic), "cyclic_b": bool(cycles_b.cyclic),
+        "frames_per_cycle": frames_per_cycle,
+        "cycle_seconds_a": float(np.mean(np.diff(cycles_a.boundaries)) * clip_a.frame_time),
+        "cycle_seconds_b": float(np.mean(np.diff(cycles_b.boundaries)) * clip_b.frame_time),
+    }
+    return Alignment(
+        "cycle",
+        _normalised_cycles(a, np.asarray(cycles_a.boundaries, dtype=float), frames_per_cycle),
+        _normalised_cycles(b, np.asarray(cycles_b.boundaries, dtype=float), frames_per_cycle),
+        a_on_base, b_on_base, looped_positions * other_clip.frame_time, (), details,
+    )
+
+
+def align_dtw(clip_a: Clip, clip_b: Clip, a: np.ndarray, b: np.ndarray, base: str,
+              frame_count: int | None) -> Alignment:
+    """The other clip warped onto the base clip's timeline by dynamic time warping."""
+    from .dtw import pose_features, warp_times
+
+    base_clip, other_clip = (clip_a, clip_b) if base == "a" else (clip_b, clip_a)
+    base_rot, other_rot = (a, b) if base == "a" else (b, a)
+    base_times = np.arange(base_clip.frame_count) * base_clip.frame_time
+    other_times = np.arange(other_clip.frame_count) * other_clip.frame_time
+    paired = warp_times(base_times, pose_features(base_rot), other_times, pose_features(other_rot))
+    other_sampled = sample_frames(other_rot, paired / other_clip.frame_time)
+    a_on_base, b_on_base = _on_base(base, base_rot, other_sampled)
+    count = base_clip.frame_count if frame_count is None else frame_count
+    return Alignment("dtw", resample(a_on_base, count), resample(b_on_base, count), a_on_base, b_on_base, paired)
+
+
+ALIGNERS = {"resample": align_resample, "cycle": align_cycle, "dtw": align_dtw}
+
+
+def align(mode: str, clip_a: Clip, clip_b: Clip, a: np.ndarray, b: np.ndarray, base: str,
+          frame_count: int | None) -> Alignment:
+    """Pair the clips' frames by `mode` (one of ALIGN_MODES)."""
+    if mode not in ALIGNERS:
+        raise PcaBlendError(f"unknown alignment mode {mode!r}; choose from {', '.join(ALIGN_MODES)}")
+    return ALIGNERS[mode](clip_a, clip_b, a, b, base, frame_count)

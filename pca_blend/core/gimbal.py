@@ -1,0 +1,138 @@
+"""Euler safety near gimbal lock: pick, per frame, the equivalent triple that stays continuous.
+
+Every rotation has two Euler triples in a given order, (a0, a1, a2) and its twin
+(a0 + pi, pi - a1, a2 + pi). The principal solution keeps the middle angle in [-pi/2, pi/2],
+so a joint whose middle angle passes +-90 degrees jumps by about pi in its first and last
+channels even though the joint itself moves smoothly. The PCA would read that jump as motion.
+Here each clip is made continuous along time (`make_continuous`), and then clip B, as a whole,
+is put on the kind of triple and the 2*pi branches nearest clip A (the reference), so that
+the two clips also agree channel by channel.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .angles import TAU, align_branch, make_continuous, unwrap
+from .clip import Skeleton
+from .errors import PcaBlendError
+
+# (joint name, rotation order in file order, indices into the rotation-column space)
+RotationTriple = tuple[str, str, list[int]]
+
+
+@dataclass(frozen=True)
+class EulerRepair:
+    """Joints whose Euler triples were replaced by their twins on some frames."""
+
+    labels: list[str] = field(default_factory=list)  # channel labels, e.g. 'Spine.Zrotation'
+    frames: dict[str, int] = field(default_factory=dict)  # joint name -> frames of A and B repaired
+
+    def __bool__(self) -> bool:
+        return bool(self.frames)
+
+
+def rotation_triples(skeleton: Skeleton) -> list[RotationTriple]:
+    """Per joint with rotation channels: its name, rotation order and its columns among
+    ``skeleton.rotation_columns()`` (the column space of ``Clip.rotations``)."""
+    triples = []
+    start = 0
+    # rotation_columns() lists rotation channels in channel order, so a joint's own rotation
+    # channels are consecutive there, in its file order.
+    for joint in skeleton.joints:
+        count = len(joint.rotation_order)
+        if count:
+            triples.append((joint.name, joint.rotation_order, list(range(start, start + count))))
+        start += count
+    return triples
+
+
+def twin_triples(angles: np.ndarray) -> np.ndarray:
+    """(..., 3) the other Euler triples of the same rotations: (a0 + pi, pi - a1, a2 + pi)."""
+    angles = np.asarray(angles, dtype=float)
+    twins = angles + np.array([np.pi, 0.0, np.pi])
+    twins[..., 1] = np.pi - angles[..., 1]
+    return twins
+
+
+def match_branch(reference: np.ndarray, other: np.ndarray) -> tuple[np.ndarray, bool]:
+    """``other`` (F_o, 3) as its own triples or, as a whole, their twins, each channel shifted
+    by whole turns, whichever puts its mean triple nearest the mean of ``reference`` (F_r, 3).
+
+    Returns the shifted triples and whether the twins were taken (a tie keeps the own ones).
+    Both sequences should already be continuous along time (`make_continuous`).
+    """
+    reference = np.asarray(reference, dtype=float)
+    other = np.asarray(other, dtype=float)
+    target = reference.mean(axis=0)
+    candidates = []
+    for triples in (other, twin_triples(other)):
+        shifted = triples + TAU * np.round((target - triples.mean(axis=0)) / TAU)
+        candidates.append((float(np.sum((target - shifted.mean(axis=0)) ** 2)), shifted))
+    flipped = candidates[1][0] < candidates[0][0]
+    return candidates[int(flipped)][1], bool(flipped)
+
+
+def _twin_frames(chosen: np.ndarray, given: np.ndarray) -> np.ndarray:
+    """(F,) True where ``chosen`` is the twin of ``given`` rather than the same triple up to
+    whole turns. A twin differs by pi in the first angle, the same triple by 0 (mod 2*pi)."""
+    difference = chosen[:, 0] - given[:, 0]
+    return np.abs(difference - TAU * np.round(difference / TAU)) > np.pi / 2
+
+
+def _check_inputs(a_rot: np.ndarray, b_rot: np.ndarray, triples: list[RotationTriple]) -> None:
+    for label, values in (("A", a_rot), ("B", b_rot)):
+        if values.ndim != 2 or values.shape[0] == 0:
+            raise PcaBlendError(
+                f"clip {label}: rotations need shape (frames >= 1, channels), got {values.shape}"
+            )
+    if a_rot.shape[1] != b_rot.shape[1]:
+        raise PcaBlendError(
+            f"clips A and B have {a_rot.shape[1]} and {b_rot.shape[1]} rotation channels: "
+            "they must be lined up column by column"
+        )
+    for name, order, columns in triples:
+        if len(columns) != len(order) or any(not 0 <= c < a_rot.shape[1] for c in columns):
+            raise PcaBlendError(
+                f"joint '{name}': rotation order {order!r} does not fit its columns {columns} "
+                f"among {a_rot.shape[1]} rotation channels"
+            )
+
+
+def stabilise_pair(
+    a_rot: np.ndarray, b_rot: np.ndarray, triples: list[RotationTriple]
+) -> tuple[np.ndarray, np.ndarray, EulerRepair]:
+    """Both clips' rotations (F_a, K) and (F_b, K), radians, columns lined up, made continuous
+    along time and put on one branch, with every frame's rotation unchanged.
+
+    ``triples`` is `rotation_triples` of the skeleton. For a joint with three rotation
+    channels each clip takes, frame by frame, its own triple or the twin, whichever continues
+    the frame before (`make_continuous`); then B as a whole takes its own triples or the twins,
+    and whole turns, whichever brings its mean triple nearest A's (A is the reference). Other
+    channels are unwrapped and B's put on A's 2*pi branch (`align_branch`). A joint is reported
+    where some frame of A or B ended up on the twin of the triple it came in with.
+    """
+    a_rot = np.asarray(a_rot, dtype=float)
+    b_rot = np.asarray(b_rot, dtype=float)
+    _check_inputs(a_rot, b_rot, triples)
+    a_new = unwrap(a_rot)
+    b_new = align_branch(a_new, unwrap(b_rot))
+    labels: list[str] = []
+    frames: dict[str, int] = {}
+    for name, order, columns in triples:
+        if len(columns) != 3:
+            continue  # a lone angle or pair has no twin: unwrapped and aligned above
+        a_triples = make_continuous(a_rot[:, columns], order)
+        b_triples, _ = match_branch(a_triples, make_continuous(b_rot[:, columns], order))
+        a_new[:, columns] = a_triples
+        b_new[:, columns] = b_triples
+        repaired = int(
+            _twin_frames(a_triples, a_rot[:, columns]).sum()
+            + _twin_frames(b_triples, b_rot[:, columns]).sum()
+        )
+        if repaired:
+            labels.extend(f"{name}.{axis}rotation" for axis in order)
+            frames[name] = repaired
+    return a_new, b_new, EulerRepair(labels, frames)
