@@ -20,12 +20,13 @@ import time
 from . import __version__
 from .core.atomic import check_writable
 from .core.blend import (
-    ALIGN_MODES, DEFAULT_BASE, DEFAULT_RECIPE, DEFAULT_SIGMA, analyze_pair, blend_pair,
-    choose_n_components, prepare_pair, BlendResult,
+    ALIGN_MODES, DEFAULT_ALIGN, DEFAULT_BASE, DEFAULT_RECIPE, DEFAULT_SIGMA, BlendResult, analyze_pair,
+    blend_pair, choose_n_components, prepare_pair,
 )
 from .core.errors import PcaBlendError
 from .core.progress import StderrProgress
 from .core.recipes import PRESETS, parse_recipe
+from .core.figures import blend_figures
 from .core.report import build_report
 
 EXIT_OK = 0
@@ -55,7 +56,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--base", choices=("a", "b"), default=DEFAULT_BASE,
                         help="the clip whose timeline, root path and hierarchy the result keeps (default b)")
     parser.add_argument("--frames", type=int, metavar="N", help="frame count of the analysis (default: the base's)")
-    parser.add_argument("--align", choices=ALIGN_MODES, default="resample", help="time alignment (default resample)")
+    parser.add_argument("--align", choices=ALIGN_MODES, default=DEFAULT_ALIGN,
+                        help=f"time alignment (default {DEFAULT_ALIGN}; see README)")
+    parser.add_argument("--no-align-facing", dest="align_facing", action="store_false",
+                        help="blend the root's heading too, as the paper does (default: the result takes the "
+                             "base clip's heading)")
     parser.add_argument("--report", metavar="REPORT.json", help="write a JSON report")
     parser.add_argument("--save-blend", metavar="OUT.blend", help="save the Blender file with inputs and result")
     parser.add_argument("--force", action="store_true", help="replace outputs that exist already")
@@ -134,7 +139,8 @@ def run(args, progress=None) -> dict:
     clip_a = pipeline.read_checked(args.clip_a)
     clip_b = pipeline.read_checked(args.clip_b)
     # Fail on a skeleton mismatch or an impossible n before Blender does any work.
-    prepare_pair(clip_a, clip_b, base=args.base, frame_count=args.frames, align=args.align)
+    prepare_pair(clip_a, clip_b, base=args.base, frame_count=args.frames, align="resample",
+                 align_facing=False)
     K = clip_a.skeleton.rotation_columns().size
     if args.n_components is not None and args.n_components > K:
         raise PcaBlendError(f"--n must be between 0 and K={K}, got {args.n_components}")
@@ -151,12 +157,19 @@ def run(args, progress=None) -> dict:
     done("extract")
 
     stage("analyze", 0.5)
-    pair = prepare_pair(source_a, source_b, base=args.base, frame_count=args.frames, align=args.align)
+    pair = prepare_pair(source_a, source_b, base=args.base, frame_count=args.frames, align=args.align,
+                        align_facing=args.align_facing)
+    for warning in pair.alignment.warnings:
+        sys.stderr.write(f"pca_blend: warning: {warning}\n")
     analysis = analyze_pair(pair)
     n = choose_n_components(analysis, args.n_components, args.sigma)
     blended = blend_pair(pair, analysis, recipe, n)
     result = BlendResult(blended, pair, analysis, recipe, n, float(analysis.sigma_at(n)))
     done("analyze")
+
+    stage("figures", 0.55)
+    figures = blend_figures(result)
+    done("figures")
 
     stage("bake", 0.6)
     base_obj = obj_a if args.base == "a" else obj_b
@@ -176,6 +189,7 @@ def run(args, progress=None) -> dict:
             bpy.ops.wm.save_as_mainfile(filepath=staged[outputs["blend"]], copy=True)
         done("write")
         report = build_report(result, timings, outputs, {
+            "figures": figures,
             "pca_blend_version": __version__,
             "blender_version": ".".join(str(v) for v in bpy.app.version),
             "result_object": result_obj.name,

@@ -8,12 +8,13 @@ from __future__ import annotations
 
 import contextlib
 import os
+import tempfile
 from typing import Iterator
 
 import bpy
 
-from ..core.bvh import read_bvh, write_bvh
-from ..core.clip import Clip
+from ..core.bvh import format_bvh, read_bvh, write_bvh
+from ..core.clip import Clip, check_frame_time
 from ..core.errors import PcaBlendError
 from ..core.skeletons import check_same_layout
 from . import channels
@@ -55,18 +56,35 @@ def check_importable(clip: Clip) -> None:
 def read_checked(filepath: str) -> Clip:
     """Read a BVH file with the strict core reader (Blender's importer would only raise tracebacks)."""
     clip = read_bvh(filepath)
+    check_frame_time(clip)
     check_importable(clip)
     if clip.frame_count == 0:
         raise PcaBlendError(f"{filepath}: the MOTION section has no frames")
     return clip
 
 
+@contextlib.contextmanager
+def _importable_path(filepath: str, clip: Clip) -> Iterator[str]:
+    """The file itself, or, where Blender's importer would stumble on it (a UTF-8 byte order
+    mark, as Windows editors write), a clean copy of the same name in a temporary folder."""
+    with open(filepath, "rb") as stream:
+        has_bom = stream.read(3) == b"\xef\xbb\xbf"
+    if not has_bom:
+        yield os.fspath(filepath)
+        return
+    with tempfile.TemporaryDirectory(prefix="pca_blend_import_") as folder:
+        copy = os.path.join(folder, os.path.basename(filepath))
+        with open(copy, "w", encoding="utf-8", newline="") as stream:
+            stream.write(format_bvh(clip))
+        yield copy
+
+
 def import_bvh(context: bpy.types.Context, filepath: str, clip: Clip | None = None) -> bpy.types.Object:
     """Import one BVH file with Blender's importer (rotate mode Native) and remember its layout."""
     clip = clip or read_checked(filepath)
-    with nothing_left_on_failure():
+    with nothing_left_on_failure(), _importable_path(filepath, clip) as path:
         before = set(bpy.data.objects)
-        result = bpy.ops.import_anim.bvh(filepath=os.fspath(filepath), rotate_mode='NATIVE')
+        result = bpy.ops.import_anim.bvh(filepath=path, rotate_mode='NATIVE')
         created = [o for o in bpy.data.objects if o not in before and o.type == 'ARMATURE']
         if 'FINISHED' not in result or len(created) != 1:
             raise PcaBlendError(f"{filepath}: Blender's BVH importer did not create an armature")

@@ -88,14 +88,51 @@ def _looped(rotations: np.ndarray) -> np.ndarray:
     return np.concatenate([rotations, rotations, rotations[:1]], axis=0)
 
 
+def _paired_positions(base_cycles, base_frame_count: int, other_cycles, other_frame_count: int) -> np.ndarray:
+    """For each base frame, the other clip's frame at the same gait phase.
+
+    Inside the base's cycles, cycle k pairs with the other's cycle k (wrapping round when
+    the base has more). A clip that starts and stops (not a loop) also has a lead-in before
+    its first heel strike and a lead-out after its last: those pair with the other clip's
+    lead-in and lead-out, stretched linearly, so standing pairs with standing rather than
+    with a step.
+    """
+    from .cycles import frame_at_phase, phase_of_frames
+
+    phase = phase_of_frames(base_cycles, base_frame_count)
+    positions = np.asarray(frame_at_phase(other_cycles, np.mod(phase, other_cycles.count)
+                                          if not other_cycles.cyclic else phase), dtype=float)
+    inside = (phase >= 0) & (phase <= base_cycles.count)
+    positions = np.where(inside & (phase == base_cycles.count) & ~other_cycles.cyclic,
+                         other_cycles.boundaries[min(base_cycles.count, other_cycles.count)], positions)
+    if base_cycles.cyclic or other_cycles.cyclic:
+        return positions
+    frames = np.arange(base_frame_count, dtype=float)
+    base_first, base_last = float(base_cycles.boundaries[0]), float(base_cycles.boundaries[-1])
+    other_first, other_last = float(other_cycles.boundaries[0]), float(other_cycles.boundaries[-1])
+    if base_first > 0:
+        positions = np.where(frames < base_first, frames / base_first * other_first, positions)
+    if base_last < base_frame_count - 1:
+        fraction = (frames - base_last) / (base_frame_count - 1 - base_last)
+        positions = np.where(frames > base_last,
+                             other_last + fraction * (other_frame_count - 1 - other_last), positions)
+    return positions
+
+
 def align_cycle(clip_a: Clip, clip_b: Clip, a: np.ndarray, b: np.ndarray, base: str,
                 frame_count: int | None) -> Alignment:
     """Frames paired by gait phase; each whole cycle time-normalised for the fit."""
-    from .cycles import find_cycles, frame_at_phase, phase_of_frames
+    from .cycles import find_cycles
 
-    cycles_a, cycles_b = find_cycles(clip_a), find_cycles(clip_b)
-    missing = [f"{label} ({clip.source or clip.name})" for label, clip, cycles in
-               (("A", clip_a, cycles_a), ("B", clip_b, cycles_b)) if cycles is None]
+    def cycles_of(clip: Clip, label: str):
+        try:
+            cycles = find_cycles(clip)
+        except PcaBlendError as error:  # e.g. no feet to find contacts with
+            return None, f"{label} ({clip.source or clip.name}): {error}"
+        return cycles, None if cycles is not None else f"{label} ({clip.source or clip.name})"
+
+    (cycles_a, missing_a), (cycles_b, missing_b) = cycles_of(clip_a, "A"), cycles_of(clip_b, "B")
+    missing = [m for m in (missing_a, missing_b) if m]
     if missing:
         fallback = align_resample(clip_a, clip_b, a, b, base, frame_count)
         warning = (f"no whole gait cycle found in {' and '.join(missing)}; "
@@ -107,8 +144,7 @@ def align_cycle(clip_a: Clip, clip_b: Clip, a: np.ndarray, b: np.ndarray, base: 
     base_cycles, other_cycles = (cycles_a, cycles_b) if base == "a" else (cycles_b, cycles_a)
     base_rot, other_rot = (a, b) if base == "a" else (b, a)
 
-    phase = phase_of_frames(base_cycles, base_clip.frame_count)
-    other_positions = np.asarray(frame_at_phase(other_cycles, phase), dtype=float)
+    other_positions = _paired_positions(base_cycles, base_clip.frame_count, other_cycles, other_clip.frame_count)
     # A looping clip's phase may fall past its last frame: continue from its start.
     looped_positions = np.mod(other_positions, other_clip.frame_count) if other_cycles.cyclic else other_positions
     other_sampled = sample_frames(_looped(other_rot) if other_cycles.cyclic else other_rot, looped_positions)

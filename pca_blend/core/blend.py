@@ -13,7 +13,7 @@ import numpy as np
 from .alignment import ALIGN_MODES, Alignment, align as align_frames
 from .analysis import Analysis, fit_pca
 from .angles import unwrap
-from .clip import Clip
+from .clip import Clip, check_frame_time
 from .errors import PcaBlendError
 from .recipes import Recipe, evaluate_recipe, parse_recipe
 from .skeletons import check_same_layout, rotation_columns_matching
@@ -22,7 +22,7 @@ BASES = ("a", "b")
 DEFAULT_RECIPE = "eq11"
 DEFAULT_SIGMA = 0.9
 DEFAULT_BASE = "b"  # as in the paper: the result takes B's root translation
-DEFAULT_ALIGN = "resample"
+DEFAULT_ALIGN = "cycle"  # measured best on the real walking pairs: see README, "Alignment"
 
 
 @dataclass(frozen=True)
@@ -97,6 +97,7 @@ def _check_clip(clip: Clip, label: str) -> None:
                             "a blend needs at least 2")
     if clip.skeleton.rotation_columns().size == 0:
         raise PcaBlendError(f"clip {label} ({where}) has no rotation channels to analyse")
+    check_frame_time(clip)
     if not np.isfinite(clip.motion).all():
         raise PcaBlendError(f"clip {label} ({where}) holds values that are not finite numbers")
 
@@ -131,7 +132,8 @@ def prepare_pair(
     a = unwrap(work_a.rotations)
     b = unwrap(work_b.motion[:, b_columns])
     a, b, repairs = _stabilise(clip_a, a, b)
-    alignment = align_frames(align, work_a, work_b, a, b, base, None if frame_count is None else int(frame_count))
+    # Contacts and cycles come from the clips as they are (their feet on their own paths).
+    alignment = align_frames(align, clip_a, clip_b, a, b, base, None if frame_count is None else int(frame_count))
     return PreparedPair(clip_a, clip_b, base, alignment, b_columns, base_heading, repairs)
 
 

@@ -137,3 +137,20 @@ def skeleton_from_dict(data: dict) -> Skeleton:
             for j in data["joints"]
         )
     )
+
+
+# Frame times pca_blend accepts: up to 10,000 frames a second (Blender's frame rate is an
+# integer below 32,768) and down to one frame an hour.
+MIN_FRAME_TIME = 1e-4
+MAX_FRAME_TIME = 3600.0
+
+
+def check_frame_time(clip: Clip) -> None:
+    """Refuse frame times no motion capture has (they overflow speeds and Blender's frame rate)."""
+    from .errors import PcaBlendError
+
+    if not MIN_FRAME_TIME <= clip.frame_time <= MAX_FRAME_TIME:
+        raise PcaBlendError(
+            f"{clip.source or clip.name}: frame time {clip.frame_time:g} s is outside the range "
+            f"pca_blend supports ({MIN_FRAME_TIME:g} to {MAX_FRAME_TIME:g} s)"
+        )

@@ -1,0 +1,108 @@
+"""Time alignment: frames paired by gait cycle or time warp, in seconds, mapped back onto the base."""
+
+import numpy as np
+import pytest
+
+from conftest import mocap_dir
+from pca_blend.core.alignment import ALIGN_MODES
+from pca_blend.core.blend import BlendSettings, blend_clips, prepare_pair
+from pca_blend.core.bvh import read_bvh
+from pca_blend.core.timing import resample
+
+SAMPLE_A, SAMPLE_B = "sample_bvh/walk_a.bvh", "sample_bvh/walk_b.bvh"
+STRIKES = np.array([0, 60, 120, 180])  # both samples: right heel strikes (sample_bvh/README.md)
+
+
+@pytest.fixture(scope="module")
+def walks():
+    return read_bvh(SAMPLE_A), read_bvh(SAMPLE_B)
+
+
+def at_rate(clip, factor):
+    """The same motion sampled `factor` times as often (unwrapped channels resampled in time)."""
+    count = (clip.frame_count - 1) * factor + 1
+    from pca_blend.core.angles import unwrap
+
+    motion = clip.motion.copy()
+    rotations = clip.skeleton.rotation_columns()
+    motion[:, rotations] = unwrap(motion[:, rotations])
+    return clip.with_motion(resample(motion, count), frame_time=clip.frame_time / factor)
+
+
+@pytest.mark.parametrize("mode", ALIGN_MODES)
+def test_every_mode_keeps_the_base_clips_frames_frame_time_and_root_path(walks, mode):
+    a, b = walks
+    result = blend_clips(a, b, BlendSettings(align=mode, n_components=4)).clip
+    assert (result.frame_count, result.frame_time) == (b.frame_count, b.frame_time)
+    np.testing.assert_array_equal(result.motion[:, :3], b.motion[:, :3])
+
+
+def test_cycle_mode_pairs_heel_strike_with_heel_strike_across_frame_rates(walks):
+    a, b = walks  # A at 50 fps with 1.2 s cycles, B at 60 fps with 1 s cycles
+    pair = prepare_pair(a, b, align="cycle")
+    assert pair.alignment.mode == "cycle" and not pair.alignment.warnings
+    # Base B's strike frames meet A at its own strikes: seconds, not frame numbers.
+    np.testing.assert_allclose(pair.alignment.other_times[STRIKES], STRIKES * a.frame_time, atol=2.5 * a.frame_time)
+
+
+def test_cycle_mode_time_normalises_every_cycle_to_sixty_frames_for_the_fit(walks):
+    a, b = walks
+    pair = prepare_pair(a, b, align="cycle")
+    details = pair.alignment.details
+    assert pair.a.shape[0] == 60 * details["cycles_a"] and pair.b.shape[0] == 60 * details["cycles_b"]
+    assert details["cycles_a"] >= 3 and details["cycles_b"] >= 3
+    assert details["cycle_seconds_a"] == pytest.approx(1.2, abs=0.05)
+    assert details["cycle_seconds_b"] == pytest.approx(1.0, abs=0.05)
+
+
+def test_frames_sets_the_frames_per_cycle_in_cycle_mode(walks):
+    a, b = walks
+    pair = prepare_pair(a, b, align="cycle", frame_count=30)
+    assert pair.a.shape[0] == 30 * pair.alignment.details["cycles_a"]
+
+
+def test_a_clip_without_a_gait_cycle_falls_back_with_a_warning(walks):
+    a, b = walks
+    standing = a.with_motion(np.repeat(a.motion[:1], a.frame_count, axis=0), source="standing.bvh")
+    result = blend_clips(standing, b, BlendSettings(align="cycle", n_components=2))
+    alignment = result.pair.alignment
+    assert alignment.mode == "resample"
+    assert len(alignment.warnings) == 1 and "standing.bvh" in alignment.warnings[0]
+    assert np.isfinite(result.clip.motion).all()
+
+
+@pytest.mark.parametrize("mode", ["cycle", "dtw"])
+def test_the_same_motion_at_twice_the_frame_rate_pairs_by_seconds(walks, mode):
+    _, b = walks
+    fast = at_rate(b, 2)  # 120 fps copy of B
+    pair = prepare_pair(fast, b, align=mode)
+    base_seconds = np.arange(b.frame_count) * b.frame_time
+    np.testing.assert_allclose(pair.alignment.other_times, base_seconds, atol=1.5 * b.frame_time)
+
+
+def test_dtw_recovers_a_smooth_time_warp(walks):
+    _, b = walks
+    frames = np.arange(b.frame_count, dtype=float)
+    warp = frames + 12.0 * np.sin(np.pi * frames / (b.frame_count - 1))  # monotone, ends fixed
+    from pca_blend.core.alignment import sample_frames
+    from pca_blend.core.angles import unwrap
+
+    motion = b.motion.copy()
+    rotations = b.skeleton.rotation_columns()
+    motion[:, rotations] = unwrap(motion[:, rotations])
+    warped = b.with_motion(sample_frames(motion, warp), source="warped.bvh")
+    pair = prepare_pair(warped, b, align="dtw")
+    # Base frame i shows the pose of warped frame j where warp[j] = i.
+    expected = np.interp(frames, warp, frames) * b.frame_time
+    assert np.abs(pair.alignment.other_times - expected).max() < 3 * b.frame_time
+
+
+def test_looping_clips_count_as_cyclic(mocap):
+    a = read_bvh(mocap / "142_05_EDIT_LOOP.bvh")
+    b = read_bvh(mocap / "142_08_EDIT_LOOP.bvh")
+    details = prepare_pair(a, b, align="cycle").alignment.details
+    assert details["cyclic_a"] and details["cyclic_b"]
+
+
+def test_the_default_alignment_is_gait_cycles():
+    assert BlendSettings().align == "cycle"

@@ -1,0 +1,62 @@
+"""The report's figures on every real walking pair, under the default alignment."""
+
+import numpy as np
+import pytest
+
+from conftest import mocap_dir
+from pca_blend.core.blend import BlendSettings, blend_clips
+from pca_blend.core.bvh import read_bvh
+from pca_blend.core.figures import blend_figures
+
+PAIRS = (("131_01.bvh", "131_02.bvh"), ("142_05_EDIT_LOOP.bvh", "142_08_EDIT_LOOP.bvh"),
+         ("137_33_EDIT_LOOP.bvh", "137_38_EDIT_LOOP.bvh"))
+RECIPES = ("eq9", "eq10", "eq11", "eq12", "eq13")
+
+
+@pytest.fixture(scope="module", params=PAIRS, ids=lambda p: f"{p[0][:6]}+{p[1][:6]}")
+def real_pair(request):
+    folder = mocap_dir()
+    if folder is None:
+        pytest.skip("PCA_BLEND_MOCAP_DIR is not set to a folder of real clips")
+    return read_bvh(folder / request.param[0]), read_bvh(folder / request.param[1])
+
+
+def figures_of(pair, **settings):
+    result = blend_clips(*pair, BlendSettings(**settings))
+    return result, blend_figures(result)
+
+
+def _finite(figures):
+    values = [v for k, v in figures.items() if isinstance(v, float)] + list(figures["foot_skate"].values())
+    return all(np.isfinite(values))
+
+
+@pytest.mark.parametrize("recipe", RECIPES)
+def test_every_recipe_runs_under_the_default_alignment_with_finite_figures(real_pair, recipe):
+    result, figures = figures_of(real_pair, recipe=recipe)
+    assert result.pair.alignment.mode == "cycle" and not result.pair.alignment.warnings
+    assert np.isfinite(result.clip.motion).all()
+    assert _finite(figures)
+    assert figures["contact_frames"] > 0
+    assert figures["geodesic_to_a_deg"] >= 0 and figures["geodesic_to_b_deg"] >= 0
+
+
+@pytest.mark.parametrize("recipe, input_", [("eq10", "a"), ("eq11", "a"), ("eq12", "b"), ("eq13", "b")])
+def test_a_recipe_that_gives_back_an_input_measures_zero_to_it(real_pair, recipe, input_):
+    k = real_pair[0].skeleton.rotation_columns().size
+    _, figures = figures_of(real_pair, recipe=recipe, n_components=k)
+    assert figures[f"geodesic_to_{input_}_deg"] < 1e-6
+    assert figures[f"euler_rms_to_{input_}_deg"] < 1e-9
+
+
+def test_eq11s_distance_to_a_is_the_part_of_b_minus_a_outside_the_top_components(real_pair):
+    result, figures = figures_of(real_pair, recipe="eq11")
+    alignment, analysis, n = result.pair.alignment, result.analysis, result.n_components
+    outside = (alignment.b_on_base - alignment.a_on_base) @ analysis.eigenvectors[:, n:]
+    rms = np.degrees(np.sqrt(np.sum(outside**2) / outside.shape[0] / analysis.channel_count))
+    assert figures["euler_rms_to_a_deg"] == pytest.approx(rms, rel=1e-9)
+
+
+def test_the_base_clips_own_foot_skate_is_small_next_to_a_leg_length_a_second(real_pair):
+    _, figures = figures_of(real_pair, recipe="eq11")
+    assert figures["foot_skate"]["base_leg_lengths_per_s"] < 0.3
