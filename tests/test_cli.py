@@ -157,3 +157,37 @@ def test_an_output_folder_that_does_not_exist_is_refused_before_any_work(samples
     result = run_command([samples[0], samples[1], "-o", tmp_path / "no" / "out.bvh"], tmp_path)
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert "] import" not in result.stderr
+
+
+def test_the_report_has_the_alignment_and_the_figures(samples, tmp_path):
+    result = run_command(full_args(samples, tmp_path), tmp_path)
+    assert result.returncode == 0, result.stderr
+    report = json.loads(outputs(tmp_path)[1].read_text())
+    assert report["align"]["mode"] == "cycle" and report["align"]["facing"] is True
+    assert report["align"]["cycles_a"] >= 3 and report["align"]["cycles_b"] >= 3
+    figures = report["figures"]
+    for key in ("geodesic_to_a_deg", "geodesic_to_b_deg", "contact_frames"):
+        assert np.isfinite(figures[key])
+    assert figures["contact_frames"] > 0
+    assert set(figures["foot_skate"]) == {"result_leg_lengths_per_s", "result_units_per_s",
+                                          "base_leg_lengths_per_s", "base_units_per_s"}
+    assert "figures" in report["timings"]
+
+
+def test_align_dtw_and_no_align_facing_reach_the_report(samples, tmp_path):
+    result = run_command(full_args(samples, tmp_path, "--align", "dtw", "--no-align-facing"), tmp_path)
+    assert result.returncode == 0, result.stderr
+    report = json.loads(outputs(tmp_path)[1].read_text())
+    assert report["align"]["mode"] == "dtw" and report["align"]["facing"] is False
+
+
+def test_a_clip_without_gait_cycles_falls_back_with_a_warning_not_a_failure(samples, tmp_path):
+    text = samples[0].read_text()
+    head, motion = text.split("MOTION", 1)
+    lines = motion.strip().splitlines()
+    standing = tmp_path / "standing.bvh"
+    standing.write_text(head + "MOTION\n" + "\n".join(lines[:2] + [lines[2]] * (len(lines) - 2)) + "\n")
+    result = run_command(full_args((standing, samples[1]), tmp_path), tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert "warning: no whole gait cycle found in A" in result.stderr and "standing.bvh" in result.stderr
+    assert json.loads(outputs(tmp_path)[1].read_text())["align"]["mode"] == "resample"

@@ -297,3 +297,16 @@ def test_analyze_refuses_a_source_that_is_not_an_armature(imported, bpy_module):
     imported.source_a = empty
     assert not bpy_module.ops.pca_blend.analyze.poll()
     assert not bpy_module.ops.pca_blend.bake.poll()
+
+
+@pytest.mark.parametrize("mode, facing", [("resample", False), ("dtw", True)])
+def test_bake_follows_the_alignment_and_facing_settings(imported, bpy_module, mode, facing):
+    from pca_blend.blender import pipeline
+
+    imported.align, imported.align_facing = mode, facing
+    imported.pick_n_by_sigma = False
+    imported.n_components = 4
+    assert bpy_module.ops.pca_blend.bake() == {'FINISHED'}
+    expected = blend_clips(pipeline.extract_clip(imported.source_a), pipeline.extract_clip(imported.source_b),
+                           BlendSettings(recipe="eq11", n_components=4, align=mode, align_facing=facing)).clip
+    assert _max_rotation_error_deg(expected, pipeline.extract_clip(imported.result)) < 0.001
