@@ -24,15 +24,23 @@ from .errors import PcaBlendError
 
 # Canonical spelling of every channel name, keyed by its lower-case form.
 _CHANNEL_NAMES = {name.lower(): name for name in POSITION_CHANNELS + ROTATION_CHANNELS}
-# A plain decimal number, optionally with an exponent; no nan, inf, hex or underscores.
-_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?\Z")
-_COUNT = re.compile(r"\d+\Z")
+# A plain decimal number, optionally with an exponent; no nan, inf, hex or underscores, and
+# ASCII digits only (float() and a Unicode \d also take '٣' or '３').
+_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?\Z", re.ASCII)
+_COUNT = re.compile(r"\d+\Z", re.ASCII)
 # Only these characters can appear in a motion block of valid numbers: checking the whole
 # block at once lets the common case skip the token-by-token check.
 _MOTION_CHARACTERS = re.compile(r"[0-9eE+\-.\s]*\Z")
 # Decimal places of rotation values written back: enough that degrees -> radians -> degrees
 # rounds back to the file's own digits, and 5e-13 relative for computed values.
 _ROTATION_FORMAT = "%.12g"
+# Largest magnitude read for an OFFSET or a channel value (file units, degrees). Blender keeps
+# bones and keys in float32, which resolves 0.06 units or 0.1 degrees at 1e6 and overflows at
+# 3.4e38 (bones collapse, keys turn into inf): a larger number is noise, not motion capture.
+MAX_MAGNITUDE = 1e6
+# Frame times read, in seconds: a million frames a second to one frame in 11.6 days. Outside
+# this range 1/frame_time overflows what Blender's frame rate (and integer frame counts) hold.
+FRAME_TIME_RANGE = (1e-6, 1e6)
 
 
 def read_bvh(path: str | os.PathLike) -> Clip:
@@ -50,9 +58,13 @@ def read_bvh(path: str | os.PathLike) -> Clip:
     except IsADirectoryError as error:
         raise PcaBlendError(f"{path}: is a folder, not a BVH file") from error
     except UnicodeDecodeError as error:
+        if error.object[:2] in (b"\xff\xfe", b"\xfe\xff"):  # the byte order mark of UTF-16
+            raise PcaBlendError(f"{path}: the file is UTF-16; save it as UTF-8") from error
         raise PcaBlendError(f"{path}: not a text file (bad byte at offset {error.start})") from error
     except OSError as error:
         raise PcaBlendError(f"{path}: cannot read: {error.strerror or error}") from error
+    if "\x00" in text:  # e.g. UTF-16 without a BOM, which decodes as UTF-8 with a NUL per letter
+        raise PcaBlendError(f"{path}: not a text file (it holds NUL characters; save UTF-16 files as UTF-8)")
     return parse_bvh(text, source=str(path), name=Path(path).stem)
 
 
@@ -174,12 +186,27 @@ class _Tokens:
             raise self.error(f"expected a number for {what}, found {_describe(word)}")
         value = float(word)
         if not math.isfinite(value):
-            raise self.error(f"{what}: '{word}' is not a finite number")
+            raise self.error(f"{what}: {_describe(word)} is not a finite number")
+        if abs(value) > MAX_MAGNITUDE:
+            raise self.error(f"{what}: {_describe(word)} {_OUT_OF_RANGE}")
         return value
 
 
+_OUT_OF_RANGE = f"is out of range (BVH values must lie within ±{MAX_MAGNITUDE:,.0f})"
+
+
 def _describe(word: str | None) -> str:
-    return "end of file" if word is None else f"'{word}'"
+    if word is None:
+        return "end of file"
+    # Control characters escaped, so that a message stays one printable line.
+    shown = word if word.isprintable() else word.encode("unicode_escape").decode("ascii")
+    return f"'{shown}'" if len(shown) <= 40 else f"'{shown[:40]}...' ({len(word)} characters)"
+
+
+def _count_value(word: str) -> int | None:
+    """The value of a count matching _COUNT, or None past 12 digits: no file holds 10^12 of
+    anything, and int() refuses more than 4300 digits with a ValueError."""
+    return int(word) if len(word.lstrip("0")) <= 12 else None
 
 
 class _JointDraft:
@@ -254,8 +281,14 @@ def _parse_channels(tokens: _Tokens, joint_name: str) -> tuple[str, ...]:
     word = tokens.next()
     if word is None or not _COUNT.match(word):
         raise tokens.error(f"joint '{joint_name}': expected a channel count, found {_describe(word)}")
+    count = _count_value(word)
+    if count is None or count > len(_CHANNEL_NAMES):
+        raise tokens.error(
+            f"joint '{joint_name}': {_describe(word)} channels, but a joint has at most "
+            f"{len(_CHANNEL_NAMES)} (each channel once)"
+        )
     channels: list[str] = []
-    for _ in range(int(word)):
+    for _ in range(count):
         word = tokens.next()
         channel = None if word is None else _CHANNEL_NAMES.get(word.lower())
         if channel is None:
@@ -302,11 +335,16 @@ def _parse_motion_header(tokens: _Tokens) -> tuple[int, float]:
     word = tokens.next()
     if word is None or not _COUNT.match(word):
         raise tokens.error(f"the frame count must be a non-negative integer, found {_describe(word)}")
-    frame_count = int(word)
+    frame_count = _count_value(word)
+    if frame_count is None:
+        raise tokens.error(f"the frame count {_describe(word)} is too large")
     _parse_label(tokens, ("frame", "time"))
     word = tokens.next()
     if word is None or not _NUMBER.match(word) or not (0 < float(word) < math.inf):
         raise tokens.error(f"the frame time must be a positive number of seconds, found {_describe(word)}")
+    low, high = FRAME_TIME_RANGE
+    if not low <= float(word) <= high:
+        raise tokens.error(f"the frame time {_describe(word)} is out of range ({low:g} to {high:g} seconds)")
     rest = tokens.rest_of_line()
     if rest:
         raise tokens.error(f"unexpected '{rest[0]}' after the frame time")
@@ -348,7 +386,7 @@ def _parse_frames(tokens: _Tokens, skeleton: Skeleton, frame_count: int) -> np.n
             motion = np.array(flat, dtype=np.float64).reshape(frame_count, channel_count)
         except ValueError:
             motion = None  # e.g. '1.2.3': found and reported below
-    if motion is None or not np.isfinite(motion).all():
+    if motion is None or not (np.abs(motion) <= MAX_MAGNITUDE).all():  # also false for NaN
         _raise_bad_value(tokens, skeleton, rows, line_numbers)
     rotation_columns = skeleton.rotation_columns()
     motion[:, rotation_columns] = np.deg2rad(motion[:, rotation_columns])
@@ -358,12 +396,14 @@ def _parse_frames(tokens: _Tokens, skeleton: Skeleton, frame_count: int) -> np.n
 def _raise_bad_value(
     tokens: _Tokens, skeleton: Skeleton, rows: list[list[str]], line_numbers: list[int]
 ) -> None:
-    """The slow path: find the first value that is not a finite number and name it."""
+    """The slow path: find the first value that is not a finite number in range and name it."""
     labels = skeleton.channel_labels()
     for words, line_number in zip(rows, line_numbers):
         for label, word in zip(labels, words):
             if not _NUMBER.match(word) or not math.isfinite(float(word)):
-                raise tokens.error(f"{label}: expected a finite number, found '{word}'", line_number)
+                raise tokens.error(f"{label}: expected a finite number, found {_describe(word)}", line_number)
+            if abs(float(word)) > MAX_MAGNITUDE:
+                raise tokens.error(f"{label}: {_describe(word)} {_OUT_OF_RANGE}", line_number)
     raise tokens.error("the motion could not be read as numbers")  # not reached for valid rows
 
 
@@ -398,7 +438,7 @@ def _check_writable_clip(clip: Clip) -> None:
             if triple is None:
                 continue
             triple = np.asarray(triple, dtype=float)
-            if triple.shape != (3,) or not np.isfinite(triple).all():
+            if triple.shape != (3,) or not (np.abs(triple) <= MAX_MAGNITUDE).all():
                 raise PcaBlendError(f"{where}: joint '{joint.name}' has a bad {what} {triple}")
     if _depth_first_order(clip.skeleton) != list(range(len(joints))):
         raise PcaBlendError(f"{where}: joints are not in depth-first order, so channels would move")
@@ -411,8 +451,23 @@ def _check_writable_clip(clip: Clip) -> None:
         frame, column = np.argwhere(~np.isfinite(motion))[0]
         label = clip.skeleton.channel_labels()[column]
         raise PcaBlendError(f"{where}: frame {frame} (counting from 0), {label} is not a finite number")
+    # What the reader would refuse; the tolerance absorbs degrees -> radians -> degrees rounding.
+    in_file_units = motion.astype(float)
+    rotation_columns = clip.skeleton.rotation_columns()
+    in_file_units[:, rotation_columns] = np.rad2deg(in_file_units[:, rotation_columns])
+    too_large = np.abs(in_file_units) > MAX_MAGNITUDE * (1 + 1e-12)
+    if too_large.any():
+        frame, column = np.argwhere(too_large)[0]
+        label = clip.skeleton.channel_labels()[column]
+        raise PcaBlendError(
+            f"{where}: frame {frame} (counting from 0), {label} = {in_file_units[frame, column]:g} "
+            f"{_OUT_OF_RANGE}"
+        )
     if not (0 < clip.frame_time < math.inf):
         raise PcaBlendError(f"{where}: the frame time must be positive, not {clip.frame_time}")
+    low, high = FRAME_TIME_RANGE
+    if not low <= clip.frame_time <= high:
+        raise PcaBlendError(f"{where}: the frame time {clip.frame_time:g} is out of range ({low:g} to {high:g} seconds)")
 
 
 def _depth_first_order(skeleton: Skeleton) -> list[int]:
