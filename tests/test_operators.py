@@ -288,7 +288,23 @@ def test_panel_shows_k_sigma_and_the_recipe_formula(imported, bpy_module):
                for t in texts)
     assert "A.rest - mean + B.top" in texts or "A.rest + B.top - mean" in texts
     operators = [args[0] for name, args, _ in _draw_panel(bpy_module) if name == "operator"]
-    assert operators == ["pca_blend.import_pair", "pca_blend.analyze", "pca_blend.bake", "pca_blend.export_bvh"]
+    assert operators == ["pca_blend.import_pair", "pca_blend.analyze", "pca_blend.bake", "pca_blend.compare",
+                         "pca_blend.export_bvh"]
+
+
+def test_panel_draws_the_sigma_curve_as_bars_with_n_marked(imported, bpy_module):
+    bpy_module.ops.pca_blend.analyze()
+    imported.pick_n_by_sigma = False
+    imported.n_components = 3
+    eigenvalues = np.array(properties.eigenvalue_list(imported))
+    sigma = np.concatenate([[0.0], np.cumsum(eigenvalues)]) / eigenvalues.sum()
+    passing = np.flatnonzero(sigma > 0.999)
+    expected_count = min(20, int(passing[0]) if passing.size else len(eigenvalues))
+    bars = [kw for name, _, kw in _draw_panel(bpy_module) if name == "progress"]
+    assert len(bars) == expected_count
+    np.testing.assert_allclose([bar["factor"] for bar in bars], sigma[1:expected_count + 1], atol=1e-6)
+    marked = [i + 1 for i, bar in enumerate(bars) if "◀ n" in bar["text"]]
+    assert marked == [3]
 
 
 def test_analyze_refuses_a_source_that_is_not_an_armature(imported, bpy_module):
@@ -310,3 +326,84 @@ def test_bake_follows_the_alignment_and_facing_settings(imported, bpy_module, mo
     expected = blend_clips(pipeline.extract_clip(imported.source_a), pipeline.extract_clip(imported.source_b),
                            BlendSettings(recipe="eq11", n_components=4, align=mode, align_facing=facing)).clip
     assert _max_rotation_error_deg(expected, pipeline.extract_clip(imported.result)) < 0.001
+
+
+
+def _bake_for_comparison(imported, bpy_module):
+    imported.pick_n_by_sigma = False
+    imported.n_components = 3
+    assert bpy_module.ops.pca_blend.bake() == {'FINISHED'}
+    return imported.source_a, imported.source_b, imported.result
+
+
+def test_compare_overlays_the_three_armatures_in_their_own_bone_colours(imported, bpy_module):
+    from pca_blend.blender import compat
+
+    a, b, result = _bake_for_comparison(imported, bpy_module)
+    keys = [_keys(o) for o in (a, b)]
+    assert bpy_module.ops.pca_blend.compare(mode='OVERLAY') == {'FINISHED'}
+    colours = {obj.name: {pb.color.palette for pb in obj.pose.bones} for obj in (a, b, result)}
+    assert colours == {a.name: {'THEME04'}, b.name: {'THEME02'}, result.name: {'THEME03'}}
+    assert all(tuple(o.delta_location) == (0.0, 0.0, 0.0) for o in (a, b, result))
+    assert all(o.show_in_front for o in (a, b, result))
+    for obj, before in zip((a, b), keys):  # the sources' animation is left alone
+        after = _keys(obj)
+        assert all(np.array_equal(after[k], before[k]) for k in before)
+    assert all(bone.color.palette == 'DEFAULT' for bone in a.data.bones)  # and their armature data
+
+
+def test_compare_side_by_side_steps_them_apart_and_overlay_puts_them_back(imported, bpy_module):
+    a, b, result = _bake_for_comparison(imported, bpy_module)
+    a.delta_location = (0.0, 2.0, 0.0)  # the user's own offset survives the comparison
+    bpy_module.ops.pca_blend.compare(mode='SIDE_BY_SIDE')
+    xs = [o.delta_location[0] for o in (a, result, b)]
+    assert xs[0] < xs[1] == 0.0 < xs[2] and xs[2] - xs[1] == pytest.approx(xs[1] - xs[0])
+    assert a.delta_location[1] == 2.0
+    bpy_module.ops.pca_blend.compare(mode='OVERLAY')
+    assert tuple(a.delta_location) == (0.0, 2.0, 0.0) and result.delta_location[0] == 0.0
+
+
+def _all_datablocks(bpy):
+    return {name: sorted(i.as_pointer() for i in getattr(bpy.data, name))
+            for name in ("objects", "armatures", "actions")}
+
+
+def test_live_rebakes_the_result_in_place_when_a_setting_changes(imported, bpy_module):
+    from pca_blend.blender import compat, live, pipeline
+
+    a, b, result = _bake_for_comparison(imported, bpy_module)
+    action = compat.assigned_action(result)
+    before = _all_datablocks(bpy_module)
+    imported.live = True
+    imported.recipe = "eq13"
+    imported.n_components = 6
+    assert live.rebake_if_live(bpy_module.context)  # what the message bus calls in the UI
+    assert imported.result == result and compat.assigned_action(result) == action
+    assert action.name == "walk_a+walk_b eq13 n=6"
+    assert _all_datablocks(bpy_module) == before  # nothing piles up
+    expected = blend_clips(pipeline.extract_clip(a), pipeline.extract_clip(b),
+                           BlendSettings(recipe="eq13", n_components=6)).clip
+    assert _max_rotation_error_deg(expected, pipeline.extract_clip(result)) < 0.001
+
+
+def test_live_off_leaves_the_result_alone(imported, bpy_module):
+    from pca_blend.blender import compat, live
+
+    _, _, result = _bake_for_comparison(imported, bpy_module)
+    keys = _keys(result)
+    imported.live = False
+    imported.n_components = 7
+    assert not live.rebake_if_live(bpy_module.context)
+    after = _keys(result)
+    assert all(np.array_equal(after[k], keys[k]) for k in keys)
+
+
+def test_a_live_error_is_shown_in_the_panel_not_raised(imported, bpy_module):
+    from pca_blend.blender import live
+
+    _bake_for_comparison(imported, bpy_module)
+    imported.live = True
+    imported.recipe = "CUSTOM"
+    imported.custom_recipe = "A.top +"
+    assert not live.rebake_if_live(bpy_module.context)
+    assert imported.live_status.startswith("Live: recipe 'A.top +'")

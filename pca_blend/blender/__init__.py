@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import bpy
 
-from . import operators, panel, properties
+from . import live, operators, panel, properties
 
 classes = (*properties.classes, *operators.classes, *panel.classes)
 
@@ -13,9 +13,11 @@ def register() -> None:
     for cls in classes:
         bpy.utils.register_class(cls)
     properties.register()
+    live.register()
 
 
 def unregister() -> None:
+    live.unregister()
     properties.unregister()
     for cls in reversed(classes):
         bpy.utils.unregister_class(cls)

@@ -229,17 +229,24 @@ def _pose_euler_values(obj: bpy.types.Object, clip: Clip, rests: np.ndarray) -> 
     return values
 
 
-def write_clip(obj: bpy.types.Object, clip: Clip, action_name: str, first_frame: int = 1) -> bpy.types.Action:
+def write_clip(obj: bpy.types.Object, clip: Clip, action_name: str, first_frame: int = 1, *,
+               in_place: bool = False) -> bpy.types.Action:
     """Bake the clip into a new action on the armature (keys on every frame, LINEAR).
 
-    The armature's rest pose must be the one its stored layout describes (a copy of the base
-    clip's armature).
+    With `in_place`, the armature's own action is emptied and keyed again (and renamed), so
+    re-baking piles up no actions. The armature's rest pose must be the one its stored layout
+    describes (a copy of the base clip's armature).
     """
     skeleton = clip.skeleton
     rests = _rest_rotations(obj, skeleton)
     frames = np.arange(clip.frame_count, dtype=float) + first_frame
-    euler_values = _pose_euler_values(obj, clip, rests)
-    action = compat.assign_new_action(obj, action_name)
+    euler_values = _pose_euler_values(obj, clip, rests)  # all the maths before any key changes
+    action = compat.assigned_action(obj) if in_place else None
+    if action is None:
+        action = compat.assign_new_action(obj, action_name)
+    else:
+        compat.clear_fcurves(obj)
+        action.name = action_name
     writer = _CurveWriter(obj, frames)
     for index, joint in enumerate(skeleton.joints):
         if index in euler_values:

@@ -63,6 +63,18 @@ def assign_new_action(obj: bpy.types.Object, name: str) -> bpy.types.Action:
     return action
 
 
+def clear_fcurves(obj: bpy.types.Object) -> None:
+    """Remove every F-curve of the object's assigned action (for its slot), keeping the action."""
+    action = assigned_action(obj)
+    if action is None:
+        return
+    curves = action.fcurves if not is_slotted() else getattr(_channelbag(obj, ensure=False), "fcurves", None)
+    if curves is None:
+        return
+    for curve in list(curves):
+        curves.remove(curve)
+
+
 def fcurve_maker(obj: bpy.types.Object) -> Callable[[str, int, str], bpy.types.FCurve]:
     """A function making new F-curves on the object's assigned action, each in a named group.
 

@@ -4,7 +4,7 @@ Work modules are imported inside ``execute`` so registering the add-on stays che
 """
 
 import bpy
-from bpy.props import BoolProperty, StringProperty
+from bpy.props import BoolProperty, EnumProperty, StringProperty
 from bpy_extras.io_utils import ExportHelper
 
 from ..core.errors import PcaBlendError
@@ -66,26 +66,9 @@ def _run(operator, context, work) -> set[str]:
     return {'FINISHED'}
 
 
-def _analysis_inputs(context):
-    from . import pipeline
-
-    settings = _settings(context)
-    clip_a = pipeline.extract_clip(settings.source_a)
-    clip_b = pipeline.extract_clip(settings.source_b)
-    frame_count = settings.frame_count or None
-    return clip_a, clip_b, settings.base.lower(), frame_count
-
-
 def _report_warnings(operator, alignment) -> None:
     for warning in alignment.warnings:
         operator.report({'WARNING'}, warning)
-
-
-def _store_analysis(settings, analysis) -> None:
-    settings.eigenvalues.clear()
-    for value in analysis.eigenvalues:
-        settings.eigenvalues.add().value = float(value)
-    settings.analysis_key = properties.current_analysis_key(settings)
 
 
 class PCABLEND_OT_import_pair(bpy.types.Operator):
@@ -138,18 +121,21 @@ class PCABLEND_OT_analyze(bpy.types.Operator):
 
     def execute(self, context):
         from ..core.blend import analyze_pair, prepare_pair
+        from . import pipeline, workflow
 
         settings = _settings(context)
 
         def work(progress):
             progress(0.1, "extract")
-            clip_a, clip_b, base, frame_count = _analysis_inputs(context)
+            clip_a = pipeline.extract_clip(settings.source_a)
+            clip_b = pipeline.extract_clip(settings.source_b)
             progress(0.5, "analyze")
-            pair = prepare_pair(clip_a, clip_b, base=base, frame_count=frame_count, align=settings.align,
-                                align_facing=settings.align_facing)
+            chosen = workflow.blend_settings(settings)
+            pair = prepare_pair(clip_a, clip_b, base=chosen.base, frame_count=chosen.frame_count,
+                                align=chosen.align, align_facing=chosen.align_facing)
             _report_warnings(self, pair.alignment)
             analysis = analyze_pair(pair)
-            _store_analysis(settings, analysis)
+            workflow.store_analysis(settings, analysis)
             n = properties.effective_n(settings)
             if n > analysis.channel_count:
                 return f"K = {analysis.channel_count}; n = {n} is more than K"
@@ -170,30 +156,11 @@ class PCABLEND_OT_bake(bpy.types.Operator):
         return _sources_ready(cls, context)
 
     def execute(self, context):
-        from ..core.blend import BlendSettings, blend_clips
-        from . import pipeline
-
-        settings = _settings(context)
+        from . import workflow
 
         def work(progress):
-            progress(0.05, "extract")
-            clip_a, clip_b, base, frame_count = _analysis_inputs(context)
-            by_sigma = settings.pick_n_by_sigma
-            blend_settings = BlendSettings(
-                recipe=properties.recipe_text(settings), base=base, frame_count=frame_count,
-                align=settings.align, align_facing=settings.align_facing,
-                n_components=None if by_sigma else settings.n_components,
-                sigma=settings.sigma_target if by_sigma else None,
-            )
-            progress(0.3, "analyze and blend")
-            result = blend_clips(clip_a, clip_b, blend_settings)
+            obj, result = workflow.bake_scene(context, progress)
             _report_warnings(self, result.pair.alignment)
-            _store_analysis(settings, result.analysis)
-            settings.n_components = result.n_components
-            progress(0.6, "bake")
-            base_obj = settings.source_a if base == "a" else settings.source_b
-            obj = pipeline.bake_result(context, base_obj, result.clip)
-            settings.result = obj
             for other in context.view_layer.objects:
                 other.select_set(False)
             obj.select_set(True)
@@ -243,4 +210,59 @@ class PCABLEND_OT_export_bvh(bpy.types.Operator, ExportHelper):
         return _run(self, context, work)
 
 
-classes = (PCABLEND_OT_import_pair, PCABLEND_OT_analyze, PCABLEND_OT_bake, PCABLEND_OT_export_bvh)
+# Bone colours of the comparison, as in the paper's figures 8 and 11 (and the SVG preview):
+# Blender's theme colour sets 04 (blue), 02 (orange) and 03 (green).
+COMPARE_PALETTES = {"A": 'THEME04', "B": 'THEME02', "result": 'THEME03'}
+_ORIGINAL_DELTA = "pca_blend_delta_location"  # the user's own delta, kept while comparing
+SIDE_BY_SIDE_GAP = 1.5  # figures this many armature widths apart
+
+
+class PCABLEND_OT_compare(bpy.types.Operator):
+    """Show A, B and the result together, each armature in its own bone colour"""
+
+    bl_idname = "pca_blend.compare"
+    bl_label = "Compare"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    mode: EnumProperty(
+        name="Mode", default='OVERLAY',
+        items=[('OVERLAY', "Overlay", "On top of one another"),
+               ('SIDE_BY_SIDE', "Side by side", "Next to one another: A, the result, B")],
+    )
+
+    @classmethod
+    def poll(cls, context):
+        if not _sources_ready(cls, context):
+            return False
+        result = _settings(context).result
+        if result is None or result.type != 'ARMATURE':
+            cls.poll_message_set("Bake a blend first")
+            return False
+        return True
+
+    def execute(self, context):
+        settings = _settings(context)
+        objects = {"A": settings.source_a, "result": settings.result, "B": settings.source_b}
+        width = max(_armature_width(obj) for obj in objects.values())
+        for slot, (label, obj) in enumerate(objects.items()):
+            for pose_bone in obj.pose.bones:  # per object: the armatures' own data stay as they are
+                pose_bone.color.palette = COMPARE_PALETTES[label]
+            obj.show_in_front = True
+            if _ORIGINAL_DELTA not in obj:
+                obj[_ORIGINAL_DELTA] = tuple(obj.delta_location)
+            original = obj[_ORIGINAL_DELTA]
+            shift = (slot - 1) * SIDE_BY_SIDE_GAP * width if self.mode == 'SIDE_BY_SIDE' else 0.0
+            obj.delta_location = (original[0] + shift, original[1], original[2])
+        settings.compare_mode = self.mode
+        self.report({'INFO'}, "A in blue, B in orange, the result in green")
+        return {'FINISHED'}
+
+
+def _armature_width(obj) -> float:
+    """The armature's rest extent across (Blender X), at least one unit."""
+    xs = [bone.head_local[0] for bone in obj.data.bones] + [bone.tail_local[0] for bone in obj.data.bones]
+    return max(1.0, (max(xs) - min(xs)) if xs else 1.0)
+
+
+classes = (PCABLEND_OT_import_pair, PCABLEND_OT_analyze, PCABLEND_OT_bake, PCABLEND_OT_export_bvh,
+           PCABLEND_OT_compare)

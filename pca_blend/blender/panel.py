@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import bpy
 
+from ..core import analysis
 from ..core.recipes import PRESETS
 from . import properties
 from .properties import CUSTOM_RECIPE
@@ -50,6 +51,7 @@ class PCABLEND_PT_main(bpy.types.Panel):
             box.label(text=f"K = {len(settings.eigenvalues)}   n = {properties.effective_n(settings)}   σ(n) = {sigma:.4f}")
             if settings.analysis_key != properties.current_analysis_key(settings):
                 box.label(text="Sources or settings changed: analyze again", icon='ERROR')
+            draw_sigma_curve(box, settings)
 
         box = layout.box()
         box.label(text="Recipe", icon='NODE_COMPOSITING')
@@ -58,11 +60,56 @@ class PCABLEND_PT_main(bpy.types.Panel):
             box.prop(settings, "custom_recipe", text="")
         else:
             box.label(text=PRESETS[settings.recipe])
-        box.operator("pca_blend.bake", icon='RENDER_ANIMATION')
 
-        row = layout.row()
-        row.prop(settings, "result")
-        layout.operator("pca_blend.export_bvh", icon='EXPORT')
+        box = layout.box()
+        box.label(text="Clean-up", icon='MOD_SMOOTH')
+        box.prop(settings, "foot_lock")
+        row = box.row(align=True)
+        row.prop(settings, "use_smooth")
+        sub = row.row(align=True)
+        sub.active = settings.use_smooth
+        sub.prop(settings, "smooth_hz")
+        row = box.row(align=True)
+        row.prop(settings, "use_clamp")
+        sub = row.row(align=True)
+        sub.active = settings.use_clamp
+        sub.prop(settings, "clamp_deg")
+
+        box = layout.box()
+        row = box.row(align=True)
+        row.operator("pca_blend.bake", icon='RENDER_ANIMATION')
+        row.prop(settings, "live", toggle=True, icon='REC')
+        if settings.live and settings.live_status:
+            box.label(text=settings.live_status)
+        box.prop(settings, "result")
+        row = box.row(align=True)
+        row.prop(settings, "compare_mode", text="")
+        row.operator("pca_blend.compare", icon='OVERLAY').mode = settings.compare_mode
+        box.operator("pca_blend.export_bvh", icon='EXPORT')
+
+
+
+def draw_sigma_curve(layout, settings) -> None:
+    """σ(k) as bars for the first components (the paper's Fig. 2), the chosen n marked."""
+    curve = analysis.sigma_from_eigenvalues(properties.eigenvalue_list(settings))
+    n = properties.effective_n(settings)
+    column = layout.column(align=True)
+    for k in range(1, sigma_bar_count(curve) + 1):
+        marker = "  ◀ n" if k == n else ""
+        column.progress(factor=float(curve[k]), text=f"k = {k}: σ = {curve[k]:.3f}{marker}")
+
+
+SIGMA_BARS_MAX = 20  # bars for at most this many components
+
+
+def sigma_bar_count(curve) -> int:
+    """How many bars: up to 20, or to the first k whose σ passes 0.999."""
+    count = len(curve) - 1
+    for k in range(1, len(curve)):
+        if curve[k] > 0.999:
+            count = k
+            break
+    return min(count, SIGMA_BARS_MAX)
 
 
 classes = (PCABLEND_PT_main,)

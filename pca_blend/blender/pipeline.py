@@ -148,6 +148,12 @@ def bake_result(context: bpy.types.Context, base_obj: bpy.types.Object, clip: Cl
         return obj
 
 
+def rebake_in_place(obj: bpy.types.Object, clip: Clip) -> None:
+    """Key the clip again into the result armature's own action (Live): no new data-blocks."""
+    channels.write_clip(obj, clip, clip.name, in_place=True)
+    obj.name = clip.name
+
+
 def export_bvh(obj: bpy.types.Object, filepath: str, *, force: bool = False) -> Clip:
     """Re-extract the armature's action (so later edits count) and write it with the core writer."""
     clip = channels.read_clip(obj, name=obj.name)

@@ -75,6 +75,28 @@ class PCABLEND_PG_settings(bpy.types.PropertyGroup):
         description="Frame count of the analysis, per cycle when aligning gait cycles "
                     "(0: the base clip's own, or 60 per cycle)",
     )
+    foot_lock: BoolProperty(
+        name="Lock feet", default=True,
+        description="Keep the feet planted where the base clip's feet stand (two-bone IK on each leg)",
+    )
+    use_smooth: BoolProperty(name="Smooth", default=False,
+                             description="Low-pass filter the result's rotations (zero phase) against jitter")
+    smooth_hz: FloatProperty(name="Cut-off", default=6.0, min=0.1, soft_max=30.0, unit='NONE',
+                             description="Cut-off frequency of the smoothing, in Hz")
+    use_clamp: BoolProperty(name="Limit joints", default=False,
+                            description="Hold each rotation channel within the range the two inputs span")
+    clamp_deg: FloatProperty(name="Widen", default=5.0, min=0.0, soft_max=45.0,
+                             description="Degrees by which the inputs' range is widened")
+    live: BoolProperty(
+        name="Live", default=False,
+        description="Re-bake the result in place whenever n, σ, the recipe or a clean-up setting changes",
+    )
+    live_status: StringProperty(name="Live status", description="What the last live re-bake said")
+    compare_mode: EnumProperty(
+        name="Compare", default='OVERLAY',
+        items=[('OVERLAY', "Overlay", "A, B and the result on top of one another, each in its own colour"),
+               ('SIDE_BY_SIDE', "Side by side", "A, B and the result next to one another")],
+    )
     eigenvalues: CollectionProperty(type=PCABLEND_PG_eigenvalue)
     analysis_key: StringProperty(
         name="Analysed", description="Which sources and settings the stored eigenvalues belong to",
@@ -108,6 +130,15 @@ def sigma_reached(settings: PCABLEND_PG_settings) -> float | None:
         return None
     curve = analysis.sigma_from_eigenvalues(eigenvalues)
     return float(curve[min(n, len(curve) - 1)])
+
+
+def cleanup_settings(settings: PCABLEND_PG_settings) -> dict:
+    """The clean-up part of the core's BlendSettings."""
+    return {
+        "foot_lock": settings.foot_lock,
+        "smooth_hz": settings.smooth_hz if settings.use_smooth else None,
+        "clamp_deg": settings.clamp_deg if settings.use_clamp else None,
+    }
 
 
 def recipe_text(settings: PCABLEND_PG_settings) -> str:

@@ -36,6 +36,9 @@ class BlendSettings:
     frame_count: int | None = None  # resolution of the analysis (frames per cycle for 'cycle')
     align: str = DEFAULT_ALIGN
     align_facing: bool = True  # analyse without each clip's heading; the result takes the base's
+    foot_lock: bool = True  # keep the base clip's planted feet planted (two-bone IK)
+    smooth_hz: float | None = None  # zero-phase low-pass of the result's rotations, cut-off in Hz
+    clamp_deg: float | None = None  # hold each rotation channel within the inputs' range plus this
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,76 @@
+"""Live: re-bake the result in place whenever a setting of the blend changes.
+
+Blender's message bus tells of property changes made in the UI. Property update callbacks
+would be the obvious way, but under the bpy 4.2 module any Python function attached to a
+PropertyGroup crashes Python at exit (see properties.py). Subscriptions are dropped when a
+file loads, so a load handler makes them again.
+"""
+
+from __future__ import annotations
+
+import bpy
+from bpy.app.handlers import persistent
+
+from ..core.errors import PcaBlendError
+
+# The settings whose change re-bakes a live result.
+LIVE_PROPERTIES = (
+    "n_components", "sigma_target", "pick_n_by_sigma", "recipe", "custom_recipe", "base", "frame_count",
+    "align", "align_facing", "foot_lock", "use_smooth", "smooth_hz", "use_clamp", "clamp_deg",
+)
+
+_OWNER = object()  # identifies this module's message bus subscriptions
+
+
+def rebake_if_live(context=None) -> bool:
+    """Re-bake the current result in place if Live is on; True if it did.
+
+    Errors do not raise (there is no operator to report them): they are kept in the
+    settings' `live_status`, which the panel shows.
+    """
+    from . import workflow
+
+    context = context or bpy.context
+    scene = getattr(context, "scene", None)
+    settings = getattr(scene, "pca_blend", None)
+    if settings is None or not settings.live or settings.result is None:
+        return False
+    if settings.source_a is None or settings.source_b is None:
+        settings.live_status = "Live: pick A and B"
+        return False
+    try:
+        obj, result = workflow.bake_scene(context, in_place=True)
+    except PcaBlendError as error:
+        settings.live_status = f"Live: {str(error).splitlines()[0]}"
+        return False
+    settings.live_status = f"Live: '{obj.name}' (σ = {result.sigma:.4f})"
+    return True
+
+
+def _notify(*_args) -> None:
+    rebake_if_live()
+
+
+def subscribe() -> None:
+    from .properties import PCABLEND_PG_settings
+
+    bpy.msgbus.clear_by_owner(_OWNER)
+    for name in LIVE_PROPERTIES:
+        bpy.msgbus.subscribe_rna(key=(PCABLEND_PG_settings, name), owner=_OWNER, args=(), notify=_notify)
+
+
+@persistent
+def _subscribe_after_load(_dummy) -> None:
+    subscribe()
+
+
+def register() -> None:
+    subscribe()
+    bpy.app.handlers.load_post.append(_subscribe_after_load)
+
+
+def unregister() -> None:
+    # A handler left behind would also crash the bpy 4.2 module at exit.
+    if _subscribe_after_load in bpy.app.handlers.load_post:
+        bpy.app.handlers.load_post.remove(_subscribe_after_load)
+    bpy.msgbus.clear_by_owner(_OWNER)

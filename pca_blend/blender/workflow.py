@@ -1,0 +1,60 @@
+"""From the scene's settings to a blend and a baked result: shared by the operators and Live."""
+
+from __future__ import annotations
+
+import bpy
+
+from ..core.blend import BlendResult, BlendSettings, blend_clips
+from . import pipeline, properties
+
+
+def blend_settings(settings) -> BlendSettings:
+    """The core's settings from the panel's."""
+    by_sigma = settings.pick_n_by_sigma
+    return BlendSettings(
+        recipe=properties.recipe_text(settings), base=settings.base.lower(),
+        frame_count=settings.frame_count or None, align=settings.align, align_facing=settings.align_facing,
+        n_components=None if by_sigma else settings.n_components,
+        sigma=settings.sigma_target if by_sigma else None,
+        **properties.cleanup_settings(settings),
+    )
+
+
+def base_object(settings) -> bpy.types.Object:
+    return settings.source_a if settings.base == 'A' else settings.source_b
+
+
+def store_analysis(settings, analysis) -> None:
+    """Keep the eigenvalues on the settings so the panel can show σ without refitting."""
+    settings.eigenvalues.clear()
+    for value in analysis.eigenvalues:
+        settings.eigenvalues.add().value = float(value)
+    settings.analysis_key = properties.current_analysis_key(settings)
+
+
+def blend_scene(settings, progress=None) -> BlendResult:
+    """Extract both sources' actions and blend them as the settings say."""
+    progress = progress or (lambda fraction, text: None)
+    progress(0.05, "extract")
+    clip_a = pipeline.extract_clip(settings.source_a)
+    clip_b = pipeline.extract_clip(settings.source_b)
+    progress(0.3, "analyze and blend")
+    result = blend_clips(clip_a, clip_b, blend_settings(settings))
+    store_analysis(settings, result.analysis)
+    return result
+
+
+def bake_scene(context, progress=None, *, in_place: bool = False) -> tuple[bpy.types.Object, BlendResult]:
+    """Blend and bake: a new result armature, or (in place) new keys on the current result's action."""
+    settings = context.scene.pca_blend
+    progress = progress or (lambda fraction, text: None)
+    result = blend_scene(settings, progress)
+    settings.n_components = result.n_components
+    progress(0.6, "bake")
+    target = settings.result
+    if in_place and target is not None and target.type == 'ARMATURE':
+        pipeline.rebake_in_place(target, result.clip)
+        return target, result
+    obj = pipeline.bake_result(context, base_object(settings), result.clip)
+    settings.result = obj
+    return obj, result
