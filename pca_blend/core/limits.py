@@ -1,0 +1,68 @@
+"""Joint-range limits: hold each rotation channel of a result within the range its inputs span.
+
+The paper warns that eq. (9) can bend an elbow backwards. Without a joint model, the poses
+the two inputs actually reach are the best evidence of what a joint can do: each channel is
+held within [min, max] of both inputs, widened by a margin in degrees.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import PcaBlendError
+
+
+@dataclass(frozen=True)
+class ClampResult:
+    """The clamped channels and how many values the clamp moved."""
+
+    values: np.ndarray  # (F, K) the channels, each within its widened range
+    held: int  # values moved onto a bound, over all frames and channels
+    per_channel: np.ndarray  # (K,) values moved, per channel
+
+
+def _as_channels(values: np.ndarray, label: str) -> np.ndarray:
+    values = np.asarray(values, dtype=float)
+    if values.ndim != 2:
+        raise PcaBlendError(f"{label} needs shape (frames, channels), got shape {values.shape}")
+    return values
+
+
+def input_ranges(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per channel, (K,) low and (K,) high: min and max over the frames of both inputs.
+
+    ``a`` (F_a, K) and ``b`` (F_b, K) must already be unwrapped and on one branch, in the same
+    column order.
+    """
+    a = _as_channels(a, "input A")
+    b = _as_channels(b, "input B")
+    if a.shape[1] != b.shape[1]:
+        raise PcaBlendError(f"inputs A and B have {a.shape[1]} and {b.shape[1]} channels; they must match")
+    if a.shape[0] == 0 or b.shape[0] == 0:
+        raise PcaBlendError("a joint range needs at least one frame of each input")
+    return np.minimum(a.min(axis=0), b.min(axis=0)), np.maximum(a.max(axis=0), b.max(axis=0))
+
+
+def clamp_to_inputs(values: np.ndarray, a: np.ndarray, b: np.ndarray, widen_deg: float) -> ClampResult:
+    """``values`` (F, K) with each channel held within the inputs' range widened by ``widen_deg``.
+
+    Values inside [min - widen, max + widen] are returned exactly as given; values outside
+    are moved onto the nearer bound and counted.
+    """
+    widen_deg = float(widen_deg)
+    if not (math.isfinite(widen_deg) and widen_deg >= 0.0):
+        raise PcaBlendError(f"joint-range widening must be 0 degrees or more, got {widen_deg:g}")
+    values = _as_channels(values, "the clamped channels")
+    low, high = input_ranges(a, b)
+    if values.shape[1] != low.shape[0]:
+        raise PcaBlendError(
+            f"cannot clamp {values.shape[1]} channels to the ranges of inputs with {low.shape[0]}"
+        )
+    widen = math.radians(widen_deg)  # channels are in radians
+    low, high = low - widen, high + widen
+    outside = (values < low) | (values > high)
+    per_channel = np.count_nonzero(outside, axis=0)
+    return ClampResult(np.clip(values, low, high), int(per_channel.sum()), per_channel)
