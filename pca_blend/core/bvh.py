@@ -38,9 +38,7 @@ _ROTATION_FORMAT = "%.12g"
 # bones and keys in float32, which resolves 0.06 units or 0.1 degrees at 1e6 and overflows at
 # 3.4e38 (bones collapse, keys turn into inf): a larger number is noise, not motion capture.
 MAX_MAGNITUDE = 1e6
-# Frame times read, in seconds: a million frames a second to one frame in 11.6 days. Outside
-# this range 1/frame_time overflows what Blender's frame rate (and integer frame counts) hold.
-FRAME_TIME_RANGE = (1e-6, 1e6)
+_OUT_OF_RANGE = f"is out of range (BVH values must lie within ±{MAX_MAGNITUDE:,.0f})"
 
 
 def read_bvh(path: str | os.PathLike) -> Clip:
@@ -192,9 +190,6 @@ class _Tokens:
         return value
 
 
-_OUT_OF_RANGE = f"is out of range (BVH values must lie within ±{MAX_MAGNITUDE:,.0f})"
-
-
 def _describe(word: str | None) -> str:
     if word is None:
         return "end of file"
@@ -342,9 +337,6 @@ def _parse_motion_header(tokens: _Tokens) -> tuple[int, float]:
     word = tokens.next()
     if word is None or not _NUMBER.match(word) or not (0 < float(word) < math.inf):
         raise tokens.error(f"the frame time must be a positive number of seconds, found {_describe(word)}")
-    low, high = FRAME_TIME_RANGE
-    if not low <= float(word) <= high:
-        raise tokens.error(f"the frame time {_describe(word)} is out of range ({low:g} to {high:g} seconds)")
     rest = tokens.rest_of_line()
     if rest:
         raise tokens.error(f"unexpected '{rest[0]}' after the frame time")
@@ -438,7 +430,7 @@ def _check_writable_clip(clip: Clip) -> None:
             if triple is None:
                 continue
             triple = np.asarray(triple, dtype=float)
-            if triple.shape != (3,) or not (np.abs(triple) <= MAX_MAGNITUDE).all():
+            if triple.shape != (3,) or not np.isfinite(triple).all():
                 raise PcaBlendError(f"{where}: joint '{joint.name}' has a bad {what} {triple}")
     if _depth_first_order(clip.skeleton) != list(range(len(joints))):
         raise PcaBlendError(f"{where}: joints are not in depth-first order, so channels would move")
@@ -451,23 +443,8 @@ def _check_writable_clip(clip: Clip) -> None:
         frame, column = np.argwhere(~np.isfinite(motion))[0]
         label = clip.skeleton.channel_labels()[column]
         raise PcaBlendError(f"{where}: frame {frame} (counting from 0), {label} is not a finite number")
-    # What the reader would refuse; the tolerance absorbs degrees -> radians -> degrees rounding.
-    in_file_units = motion.astype(float)
-    rotation_columns = clip.skeleton.rotation_columns()
-    in_file_units[:, rotation_columns] = np.rad2deg(in_file_units[:, rotation_columns])
-    too_large = np.abs(in_file_units) > MAX_MAGNITUDE * (1 + 1e-12)
-    if too_large.any():
-        frame, column = np.argwhere(too_large)[0]
-        label = clip.skeleton.channel_labels()[column]
-        raise PcaBlendError(
-            f"{where}: frame {frame} (counting from 0), {label} = {in_file_units[frame, column]:g} "
-            f"{_OUT_OF_RANGE}"
-        )
     if not (0 < clip.frame_time < math.inf):
         raise PcaBlendError(f"{where}: the frame time must be positive, not {clip.frame_time}")
-    low, high = FRAME_TIME_RANGE
-    if not low <= clip.frame_time <= high:
-        raise PcaBlendError(f"{where}: the frame time {clip.frame_time:g} is out of range ({low:g} to {high:g} seconds)")
 
 
 def _depth_first_order(skeleton: Skeleton) -> list[int]:
