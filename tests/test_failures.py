@@ -263,13 +263,6 @@ def test_a_file_with_a_utf8_byte_order_mark_imports(scene, settings, samples, tm
     _imports("UTF-8 byte order mark", settings, samples, tmp_path, bpy_module)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "pipeline.import_bvh hands Blender's line-based importer the original file unless it starts "
-    "with a BOM, and the importer raises a traceback (IndexError, ...) on layouts the word-based "
-    "reader accepts: values on the next line, '{' on the JOINT line, 'End' and 'Site' on two lines; "
-    "a hierarchy on one line even imports as a wrong armature without keys. "
-    "Always importing format_bvh(clip) (a temporary copy of the same name), and turning any importer "
-    "exception into a PcaBlendError naming the file, would fix both"))
 @pytest.mark.parametrize("layout", [name for name in READER_ONLY_LAYOUTS if name != "UTF-8 byte order mark"])
 def test_every_file_the_reader_accepts_imports(layout, scene, settings, samples, tmp_path, bpy_module):
     _imports(layout, settings, samples, tmp_path, bpy_module)

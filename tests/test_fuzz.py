@@ -662,10 +662,6 @@ def test_a_file_with_a_utf8_byte_order_mark_blends(tmp_path):
 
 
 @pytest.mark.blender
-@pytest.mark.xfail(strict=True, reason=(
-    "pipeline.import_bvh gives Blender's line-based importer the original file (a clean copy only "
-    "for a BOM): with OFFSET values on the line after 'OFFSET', which the word-based reader accepts, "
-    "the importer raises IndexError and the command exits 1 with a traceback"))
 def test_a_layout_only_the_reader_understands_does_not_crash_the_command(tmp_path):
     mutated = tmp_path / "split_offset.bvh"
     mutated.write_text(_anatomy_b().text.replace("OFFSET 0.0 10.0 0.0", "OFFSET\n0.0 10.0 0.0", 1))

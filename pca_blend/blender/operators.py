@@ -61,6 +61,10 @@ def _run(operator, context, work) -> set[str]:
     except OSError as error:
         operator.report({'ERROR'}, f"{error.filename or ''}: {error.strerror or error}")
         return {'CANCELLED'}
+    except Exception as error:  # a bug of ours: still a report, not a traceback in the UI
+        operator.report({'ERROR'}, f"PCA Blend failed unexpectedly ({type(error).__name__}: {error}); "
+                                   "please report this")
+        return {'CANCELLED'}
     if message:
         operator.report({'INFO'}, message)
     return {'FINISHED'}

@@ -64,14 +64,14 @@ def read_checked(filepath: str) -> Clip:
 
 
 @contextlib.contextmanager
-def _importable_path(filepath: str, clip: Clip) -> Iterator[str]:
-    """The file itself, or, where Blender's importer would stumble on it (a UTF-8 byte order
-    mark, as Windows editors write), a clean copy of the same name in a temporary folder."""
-    with open(filepath, "rb") as stream:
-        has_bom = stream.read(3) == b"\xef\xbb\xbf"
-    if not has_bom:
-        yield os.fspath(filepath)
-        return
+def _importable_copy(filepath: str, clip: Clip) -> Iterator[str]:
+    """The clip written out plainly, under the file's own name, in a temporary folder.
+
+    Blender's importer reads line by line and stumbles (with a traceback, or a bone-less
+    armature) on layouts the strict reader accepts: a byte order mark, values on the next line,
+    '{' on the JOINT line, a hierarchy on one line. It gets this canonical copy instead; the
+    name is kept because the importer names the armature and action after the file.
+    """
     with tempfile.TemporaryDirectory(prefix="pca_blend_import_") as folder:
         copy = os.path.join(folder, os.path.basename(filepath))
         with open(copy, "w", encoding="utf-8", newline="") as stream:
@@ -82,13 +82,21 @@ def _importable_path(filepath: str, clip: Clip) -> Iterator[str]:
 def import_bvh(context: bpy.types.Context, filepath: str, clip: Clip | None = None) -> bpy.types.Object:
     """Import one BVH file with Blender's importer (rotate mode Native) and remember its layout."""
     clip = clip or read_checked(filepath)
-    with nothing_left_on_failure(), _importable_path(filepath, clip) as path:
+    with nothing_left_on_failure(), _importable_copy(filepath, clip) as path:
         before = set(bpy.data.objects)
-        result = bpy.ops.import_anim.bvh(filepath=path, rotate_mode='NATIVE')
+        try:
+            result = bpy.ops.import_anim.bvh(filepath=path, rotate_mode='NATIVE')
+        except Exception as error:  # the importer has no errors of its own, only tracebacks
+            raise PcaBlendError(f"{filepath}: Blender's BVH importer failed: {error}") from error
         created = [o for o in bpy.data.objects if o not in before and o.type == 'ARMATURE']
         if 'FINISHED' not in result or len(created) != 1:
             raise PcaBlendError(f"{filepath}: Blender's BVH importer did not create an armature")
         obj = created[0]
+        if len(obj.data.bones) != len(clip.skeleton.joints):
+            raise PcaBlendError(
+                f"{filepath}: Blender's BVH importer made {len(obj.data.bones)} bones "
+                f"for {len(clip.skeleton.joints)} joints"
+            )
         channels.store_skeleton(obj, clip)
         return obj
 
