@@ -20,8 +20,8 @@ import time
 from . import __version__
 from .core.atomic import check_writable
 from .core.blend import (
-    ALIGN_MODES, DEFAULT_ALIGN, DEFAULT_BASE, DEFAULT_RECIPE, DEFAULT_SIGMA, BlendResult, analyze_pair,
-    blend_pair, choose_n_components, prepare_pair,
+    ALIGN_MODES, DEFAULT_ALIGN, DEFAULT_BASE, DEFAULT_RECIPE, DEFAULT_SIGMA, BlendSettings, analyze_pair,
+    choose_n_components, finish_blend, prepare_pair,
 )
 from .core.errors import PcaBlendError
 from .core.progress import StderrProgress
@@ -61,7 +61,17 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--no-align-facing", dest="align_facing", action="store_false",
                         help="blend the root's heading too, as the paper does (default: the result takes the "
                              "base clip's heading)")
+    parser.add_argument("--no-foot-lock", dest="foot_lock", action="store_false",
+                        help="leave the feet as the blend puts them (default: keep the base clip's planted feet "
+                             "planted with two-bone IK)")
+    parser.add_argument("--smooth", type=float, metavar="HZ",
+                        help="zero-phase low-pass filter of the result's rotations, cut-off in Hz (default off)")
+    parser.add_argument("--clamp", type=float, metavar="DEG",
+                        help="hold each rotation channel within the range the inputs span, widened by DEG degrees "
+                             "(default off)")
     parser.add_argument("--report", metavar="REPORT.json", help="write a JSON report")
+    parser.add_argument("--preview", metavar="OUT.svg",
+                        help="write a picture: the σ(k) curve and stick figures of A, B and the result")
     parser.add_argument("--save-blend", metavar="OUT.blend", help="save the Blender file with inputs and result")
     parser.add_argument("--force", action="store_true", help="replace outputs that exist already")
     return parser
@@ -82,10 +92,14 @@ def _check_request(args) -> None:
         raise PcaBlendError(f"--n must be between 0 and K, got {args.n_components}")
     if args.frames is not None and args.frames < 2:
         raise PcaBlendError(f"--frames must be at least 2, got {args.frames}")
+    if args.smooth is not None and not args.smooth > 0:
+        raise PcaBlendError(f"--smooth must be a cut-off above 0 Hz, got {args.smooth:g}")
+    if args.clamp is not None and not args.clamp >= 0:
+        raise PcaBlendError(f"--clamp must be 0 degrees or more, got {args.clamp:g}")
     parse_recipe(args.recipe)
-    outputs = [p for p in (args.output, args.report, args.save_blend) if p]
+    outputs = [p for p in (args.output, args.report, args.save_blend, args.preview) if p]
     if len({os.path.realpath(p) for p in outputs}) != len(outputs):
-        raise PcaBlendError("the outputs -o, --report and --save-blend must be different files")
+        raise PcaBlendError("the outputs -o, --report, --save-blend and --preview must be different files")
     for path in outputs:
         check_writable(path, force=args.force)
     for path in (args.clip_a, args.clip_b):
@@ -144,6 +158,11 @@ def run(args, progress=None) -> dict:
     K = clip_a.skeleton.rotation_columns().size
     if args.n_components is not None and args.n_components > K:
         raise PcaBlendError(f"--n must be between 0 and K={K}, got {args.n_components}")
+    base_clip = clip_a if args.base == "a" else clip_b
+    nyquist = 0.5 / base_clip.frame_time
+    if args.smooth is not None and args.smooth >= nyquist:
+        raise PcaBlendError(f"--smooth {args.smooth:g} Hz must be below half the base clip's frame rate "
+                            f"({nyquist:g} Hz for {base_clip.source})")
     done("read")
 
     stage("import", 0.1)
@@ -163,9 +182,12 @@ def run(args, progress=None) -> dict:
         sys.stderr.write(f"pca_blend: warning: {warning}\n")
     analysis = analyze_pair(pair)
     n = choose_n_components(analysis, args.n_components, args.sigma)
-    blended = blend_pair(pair, analysis, recipe, n)
-    result = BlendResult(blended, pair, analysis, recipe, n, float(analysis.sigma_at(n)))
     done("analyze")
+
+    stage("clean-up", 0.52)
+    result = finish_blend(pair, analysis, recipe, n, BlendSettings(
+        foot_lock=args.foot_lock, smooth_hz=args.smooth, clamp_deg=args.clamp))
+    done("clean-up")
 
     stage("figures", 0.55)
     figures = blend_figures(result)
@@ -182,6 +204,8 @@ def run(args, progress=None) -> dict:
         outputs["blend"] = os.path.abspath(args.save_blend)
     if args.report:
         outputs["report"] = os.path.abspath(args.report)
+    if args.preview:
+        outputs["preview"] = os.path.abspath(args.preview)
     with _staged_outputs(list(outputs.values())) as staged:
         pipeline.export_bvh(result_obj, staged[outputs["bvh"]], force=True)
         if args.save_blend:
@@ -194,6 +218,11 @@ def run(args, progress=None) -> dict:
             "blender_version": ".".join(str(v) for v in bpy.app.version),
             "result_object": result_obj.name,
         })
+        if args.preview:
+            from .core.preview import preview_svg
+
+            with open(staged[outputs["preview"]], "w", encoding="utf-8") as stream:
+                stream.write(preview_svg(result))
         if args.report:
             with open(staged[outputs["report"]], "w", encoding="utf-8") as stream:
                 json.dump(report, stream, indent=2)

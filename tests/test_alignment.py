@@ -32,9 +32,20 @@ def at_rate(clip, factor):
 @pytest.mark.parametrize("mode", ALIGN_MODES)
 def test_every_mode_keeps_the_base_clips_frames_frame_time_and_root_path(walks, mode):
     a, b = walks
-    result = blend_clips(a, b, BlendSettings(align=mode, n_components=4)).clip
+    result = blend_clips(a, b, BlendSettings(align=mode, n_components=4, foot_lock=False)).clip
     assert (result.frame_count, result.frame_time) == (b.frame_count, b.frame_time)
     np.testing.assert_array_equal(result.motion[:, :3], b.motion[:, :3])
+
+
+def test_the_foot_lock_only_lowers_the_base_root_by_at_most_five_percent_of_a_leg(walks):
+    from pca_blend.core.contacts import find_feet, leg_length
+
+    a, b = walks
+    result = blend_clips(a, b, BlendSettings(n_components=4)).clip
+    np.testing.assert_array_equal(result.motion[:, [0, 2]], b.motion[:, [0, 2]])
+    leg = min(leg_length(b.skeleton, foot) for foot in find_feet(b.skeleton))
+    drop = b.motion[:, 1] - result.motion[:, 1]
+    assert drop.min() >= -1e-9 and drop.max() <= 0.05 * leg + 1e-9 and drop.max() > 0
 
 
 def test_cycle_mode_pairs_heel_strike_with_heel_strike_across_frame_rates(walks):

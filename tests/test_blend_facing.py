@@ -62,7 +62,7 @@ def test_turning_the_other_clip_90_degrees_changes_the_result_by_at_most_a_hundr
     straight = blend_clips(a, b, settings).clip
     across = blend_clips(turned(a, 90.0), b, settings).clip
     assert rotation_difference_deg(straight, across) <= 0.01
-    np.testing.assert_array_equal(straight.motion[:, :3], across.motion[:, :3])
+    np.testing.assert_allclose(straight.motion[:, :3], across.motion[:, :3], atol=1e-9)
 
 
 @pytest.mark.parametrize("path_a, path_b", pairs())

@@ -75,7 +75,10 @@ def test_blends_the_samples_into_a_bvh_a_report_and_a_blend_file(samples, tmp_pa
     written, base = read_bvh(bvh), read_bvh(samples[1])
     assert written.frame_count == base.frame_count == report["frame_count"]
     assert written.frame_time == pytest.approx(base.frame_time)
-    np.testing.assert_allclose(written.motion[:, :3], base.motion[:, :3], atol=1e-3)  # B's root path
+    # B's root path: the foot lock may only lower the root, by at most 5% of the leg's length.
+    np.testing.assert_allclose(written.motion[:, [0, 2]], base.motion[:, [0, 2]], atol=1e-3)
+    drop = base.motion[:, 1] - written.motion[:, 1]
+    assert drop.min() > -1e-3 and drop.max() <= 0.05 * 91.0 + 1e-3  # the samples' legs: 91 cm
     assert _blend_contents(blend) == ({"walk_a", "walk_b", "walk_a+walk_b eq13 n=4"},
                                       {"walk_a", "walk_b", "walk_a+walk_b eq13 n=4"})
     for stage in ("read", "import", "extract", "analyze", "bake", "write"):
@@ -84,9 +87,12 @@ def test_blends_the_samples_into_a_bvh_a_report_and_a_blend_file(samples, tmp_pa
 
 def test_the_blender_script_form_takes_its_arguments_after_the_double_dash(samples, tmp_path):
     bvh = tmp_path / "out.bvh"
-    result = run_command([samples[0], samples[1], "-o", bvh, "--sigma", "0.8"], tmp_path, as_blender_script=True)
+    result = run_command([samples[0], samples[1], "-o", bvh, "--sigma", "0.8", "--no-foot-lock"], tmp_path,
+                         as_blender_script=True)
     assert result.returncode == 0, result.stderr
-    assert read_bvh(bvh).frame_count == read_bvh(samples[1]).frame_count
+    written, base = read_bvh(bvh), read_bvh(samples[1])
+    assert written.frame_count == base.frame_count
+    np.testing.assert_allclose(written.motion[:, :3], base.motion[:, :3], atol=1e-3)  # no lock: B's root exactly
 
 
 def test_an_existing_output_is_refused_without_force(samples, tmp_path):
@@ -169,7 +175,7 @@ def test_the_report_has_the_alignment_and_the_figures(samples, tmp_path):
     for key in ("geodesic_to_a_deg", "geodesic_to_b_deg", "contact_frames"):
         assert np.isfinite(figures[key])
     assert figures["contact_frames"] > 0
-    assert set(figures["foot_skate"]) == {"result_leg_lengths_per_s", "result_units_per_s",
+    assert set(figures["foot_skate"]) >= {"result_leg_lengths_per_s", "result_units_per_s", "raw_leg_lengths_per_s",
                                           "base_leg_lengths_per_s", "base_units_per_s"}
     assert "figures" in report["timings"]
 

@@ -44,7 +44,7 @@ def test_every_recipe_runs_under_the_default_alignment_with_finite_figures(real_
 @pytest.mark.parametrize("recipe, input_", [("eq10", "a"), ("eq11", "a"), ("eq12", "b"), ("eq13", "b")])
 def test_a_recipe_that_gives_back_an_input_measures_zero_to_it(real_pair, recipe, input_):
     k = real_pair[0].skeleton.rotation_columns().size
-    _, figures = figures_of(real_pair, recipe=recipe, n_components=k)
+    _, figures = figures_of(real_pair, recipe=recipe, n_components=k, foot_lock=False)
     assert figures[f"geodesic_to_{input_}_deg"] < 1e-6
     assert figures[f"euler_rms_to_{input_}_deg"] < 1e-9
 
@@ -60,3 +60,18 @@ def test_eq11s_distance_to_a_is_the_part_of_b_minus_a_outside_the_top_components
 def test_the_base_clips_own_foot_skate_is_small_next_to_a_leg_length_a_second(real_pair):
     _, figures = figures_of(real_pair, recipe="eq11")
     assert figures["foot_skate"]["base_leg_lengths_per_s"] < 0.3
+
+
+@pytest.mark.parametrize("recipe", ["eq10", "eq11", "eq12", "eq13"])
+def test_the_foot_lock_brings_foot_skate_near_the_base_clips_own(real_pair, recipe):
+    _, figures = figures_of(real_pair, recipe=recipe)
+    skate = figures["foot_skate"]
+    assert skate["result_leg_lengths_per_s"] <= 1.2 * skate["base_leg_lengths_per_s"] + 0.02
+    assert skate["raw_leg_lengths_per_s"] > skate["result_leg_lengths_per_s"]  # it was needed
+
+
+def test_eq9_foot_skate_is_reported_raw_and_cleaned(real_pair):
+    _, figures = figures_of(real_pair, recipe="eq9")
+    skate = figures["foot_skate"]
+    assert np.isfinite([skate["raw_leg_lengths_per_s"], skate["result_leg_lengths_per_s"]]).all()
+    assert figures["cleanup"]["foot_lock"] and figures["cleanup"]["locked_frames"] > 0

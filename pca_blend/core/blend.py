@@ -7,6 +7,7 @@ touches Blender.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -17,6 +18,9 @@ from .clip import Clip, check_frame_time
 from .errors import PcaBlendError
 from .recipes import Recipe, evaluate_recipe, parse_recipe
 from .skeletons import check_same_layout, rotation_columns_matching
+
+if TYPE_CHECKING:
+    from .cleanup import Cleanup
 
 BASES = ("a", "b")
 DEFAULT_RECIPE = "eq11"
@@ -52,6 +56,8 @@ class PreparedPair:
     b_columns: np.ndarray  # B's rotation columns (motion indices) in A's column order
     base_heading: np.ndarray | None  # (F_base,) the base clip's heading, if facing is aligned
     euler_repairs: tuple[str, ...] = ()  # joints whose Euler triples were switched near gimbal lock
+    a_all: np.ndarray | None = None  # (F_a, K) all of A's rotations as analysed (unwrapped, one branch)
+    b_all: np.ndarray | None = None  # (F_b, K) all of B's, lined up with A's columns
 
     @property
     def a(self) -> np.ndarray:
@@ -86,6 +92,8 @@ class BlendResult:
     recipe: Recipe
     n_components: int
     sigma: float  # σ(n) reached by the chosen n
+    raw_clip: Clip | None = None  # the blend before clean-up (None: no clean-up was asked for)
+    cleanup: "Cleanup | None" = None
 
     @property
     def name(self) -> str:
@@ -137,7 +145,7 @@ def prepare_pair(
     a, b, repairs = _stabilise(clip_a, a, b)
     # Contacts and cycles come from the clips as they are (their feet on their own paths).
     alignment = align_frames(align, clip_a, clip_b, a, b, base, None if frame_count is None else int(frame_count))
-    return PreparedPair(clip_a, clip_b, base, alignment, b_columns, base_heading, repairs)
+    return PreparedPair(clip_a, clip_b, base, alignment, b_columns, base_heading, repairs, a, b)
 
 
 def _stabilise(clip_a: Clip, a: np.ndarray, b: np.ndarray):
@@ -162,19 +170,21 @@ def choose_n_components(analysis: Analysis, n_components: int | None, sigma: flo
     return analysis.n_for_sigma(DEFAULT_SIGMA if sigma is None else float(sigma))
 
 
-def blend_pair(pair: PreparedPair, analysis: Analysis, recipe: Recipe, n_components: int,
-               name: str | None = None) -> Clip:
-    """Apply the recipe on the base clip's own frames (each paired with the other clip's),
-    keeping the base's timeline, root path and hierarchy, and its heading."""
+def blend_rotations(pair: PreparedPair, analysis: Analysis, recipe: Recipe, n_components: int) -> np.ndarray:
+    """(F_base, K) the recipe on the base clip's own frames, each paired with the other clip's
+    (heading-free where facing is aligned; A's column order)."""
     alignment = pair.alignment
-    blended = evaluate_recipe(recipe, analysis, alignment.a_on_base, alignment.b_on_base, n_components)
+    return evaluate_recipe(recipe, analysis, alignment.a_on_base, alignment.b_on_base, n_components)
+
+
+def result_clip(pair: PreparedPair, rotations: np.ndarray, name: str) -> Clip:
+    """The base clip with the blended rotations: its timeline, root path and hierarchy, and
+    its heading given back."""
     base_clip = pair.base_clip
     motion = base_clip.motion.copy()
     columns = base_clip.skeleton.rotation_columns() if pair.base == "a" else pair.b_columns
-    motion[:, columns] = blended
-    clip = base_clip.with_motion(
-        motion, name=name or result_name(pair.clip_a, pair.clip_b, recipe, n_components), source=""
-    )
+    motion[:, columns] = rotations
+    clip = base_clip.with_motion(motion, name=name, source="")
     if pair.base_heading is not None:
         from .facing import apply_heading
 
@@ -182,6 +192,13 @@ def blend_pair(pair: PreparedPair, analysis: Analysis, recipe: Recipe, n_compone
         reference = base_clip.motion[:, _root_rotation_columns(base_clip)]
         clip = apply_heading(clip, pair.base_heading, reference=reference)
     return clip
+
+
+def blend_pair(pair: PreparedPair, analysis: Analysis, recipe: Recipe, n_components: int,
+               name: str | None = None) -> Clip:
+    """The paper's blend, without clean-up, as a clip."""
+    rotations = blend_rotations(pair, analysis, recipe, n_components)
+    return result_clip(pair, rotations, name or result_name(pair.clip_a, pair.clip_b, recipe, n_components))
 
 
 def _root_rotation_columns(clip: Clip) -> list[int]:
@@ -197,11 +214,23 @@ def result_name(clip_a: Clip, clip_b: Clip, recipe: Recipe, n_components: int) -
 
 
 def blend_clips(clip_a: Clip, clip_b: Clip, settings: BlendSettings = BlendSettings()) -> BlendResult:
-    """The whole method of METHOD.md on two clips."""
+    """The whole method of METHOD.md on two clips, then the clean-up the settings ask for."""
     recipe = parse_recipe(settings.recipe)
     pair = prepare_pair(clip_a, clip_b, base=settings.base, frame_count=settings.frame_count,
                         align=settings.align, align_facing=settings.align_facing)
     analysis = analyze_pair(pair)
     n = choose_n_components(analysis, settings.n_components, settings.sigma)
-    clip = blend_pair(pair, analysis, recipe, n)
-    return BlendResult(clip, pair, analysis, recipe, n, float(analysis.sigma_at(n)))
+    return finish_blend(pair, analysis, recipe, n, settings)
+
+
+def finish_blend(pair: PreparedPair, analysis: Analysis, recipe: Recipe, n_components: int,
+                 settings: BlendSettings = BlendSettings()) -> BlendResult:
+    """Blend an analysed pair and clean the result up (joint limits, smoothing, planted feet)."""
+    from .cleanup import clean_up
+
+    name = result_name(pair.clip_a, pair.clip_b, recipe, n_components)
+    rotations = blend_rotations(pair, analysis, recipe, n_components)
+    raw = result_clip(pair, rotations, name)
+    cleanup = clean_up(pair, rotations, raw, settings)
+    return BlendResult(cleanup.clip, pair, analysis, recipe, n_components, float(analysis.sigma_at(n_components)),
+                       raw, cleanup)

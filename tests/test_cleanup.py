@@ -1,0 +1,74 @@
+"""Clean-up through the pipeline: joint limits, smoothing and the report's before/after figures."""
+
+import numpy as np
+import pytest
+
+from pca_blend.core.blend import BlendSettings, blend_clips, blend_rotations, prepare_pair, analyze_pair
+from pca_blend.core.bvh import read_bvh
+from pca_blend.core.figures import blend_figures
+from pca_blend.core.recipes import parse_recipe
+
+
+@pytest.fixture(scope="module")
+def walks():
+    return read_bvh("sample_bvh/walk_a.bvh"), read_bvh("sample_bvh/walk_b.bvh")
+
+
+def count_outside(values, a, b, widen_deg):
+    """eq9's values outside the inputs' widened range, counted one by one."""
+    widen = np.radians(widen_deg)
+    count = 0
+    for channel in range(values.shape[1]):
+        low = min(a[:, channel].min(), b[:, channel].min()) - widen
+        high = max(a[:, channel].max(), b[:, channel].max()) + widen
+        for value in values[:, channel]:
+            if value < low or value > high:
+                count += 1
+    return count
+
+
+@pytest.mark.parametrize("widen", [0.0, 2.0, 10.0])
+def test_the_clamp_count_matches_an_independent_count_of_eq9s_values_outside_the_inputs_range(walks, widen):
+    a, b = walks
+    result = blend_clips(a, b, BlendSettings(recipe="eq9", n_components=3, clamp_deg=widen, foot_lock=False))
+    pair = result.pair
+    eq9 = blend_rotations(pair, result.analysis, parse_recipe("eq9"), 3)
+    expected = count_outside(eq9, pair.a_all, pair.b_all, widen)
+    assert expected > 0
+    assert result.cleanup.clamp_held == expected
+    assert blend_figures(result)["cleanup"]["clamp_held"] == expected
+
+
+def test_a_clamped_result_stays_inside_the_inputs_widened_range(walks):
+    a, b = walks
+    result = blend_clips(a, b, BlendSettings(recipe="eq9", n_components=3, clamp_deg=5.0, foot_lock=False,
+                                             align_facing=False))
+    pair = result.pair
+    low = np.minimum(pair.a_all.min(axis=0), pair.b_all.min(axis=0)) - np.radians(5.0)
+    high = np.maximum(pair.a_all.max(axis=0), pair.b_all.max(axis=0)) + np.radians(5.0)
+    rotations = result.clip.motion[:, pair.b_columns]
+    assert np.all(rotations >= low - 1e-9) and np.all(rotations <= high + 1e-9)
+
+
+def test_smoothing_lowers_the_jerk_and_the_report_gives_both(walks):
+    a, b = walks
+    result = blend_clips(a, b, BlendSettings(recipe="eq9", n_components=3, smooth_hz=3.0, foot_lock=False))
+    cleanup = blend_figures(result)["cleanup"]
+    assert cleanup["smooth_hz"] == 3.0
+    assert 0 < cleanup["jerk_after"] < 0.5 * cleanup["jerk_before"]
+
+
+def test_without_clean_up_the_result_is_the_raw_blend(walks):
+    a, b = walks
+    result = blend_clips(a, b, BlendSettings(n_components=3, foot_lock=False))
+    np.testing.assert_array_equal(result.clip.motion, result.raw_clip.motion)
+    figures = blend_figures(result)
+    assert figures["raw"]["geodesic_to_a_deg"] == figures["geodesic_to_a_deg"]
+
+
+def test_a_cut_off_above_the_nyquist_frequency_is_refused_naming_the_rate(walks):
+    a, b = walks
+    from pca_blend.core.errors import PcaBlendError
+
+    with pytest.raises(PcaBlendError, match="Nyquist|half|frame rate|fps"):
+        blend_clips(a, b, BlendSettings(smooth_hz=40.0, foot_lock=False))  # B runs at 60 fps
