@@ -197,3 +197,48 @@ def test_a_clip_without_gait_cycles_falls_back_with_a_warning_not_a_failure(samp
     assert result.returncode == 0, result.stderr
     assert "warning: no whole gait cycle found in A" in result.stderr and "standing.bvh" in result.stderr
     assert json.loads(outputs(tmp_path)[1].read_text())["align"]["mode"] == "resample"
+
+
+def test_clean_up_flags_and_the_preview_reach_the_outputs(samples, tmp_path):
+    preview = tmp_path / "preview.svg"
+    result = run_command(full_args(samples, tmp_path, "--smooth", "4", "--clamp", "3", "--preview", preview),
+                         tmp_path)
+    assert result.returncode == 0, result.stderr
+    report = json.loads(outputs(tmp_path)[1].read_text())
+    cleanup = report["figures"]["cleanup"]
+    assert cleanup["smooth_hz"] == 4.0 and cleanup["jerk_after"] < cleanup["jerk_before"]
+    assert cleanup["clamp_deg"] == 3.0 and cleanup["clamp_held"] >= 0
+    assert cleanup["foot_lock"] and cleanup["locked_frames"] > 0
+    skate = report["figures"]["foot_skate"]
+    assert skate["result_leg_lengths_per_s"] < skate["raw_leg_lengths_per_s"]
+    import xml.etree.ElementTree as ElementTree
+
+    root = ElementTree.fromstring(preview.read_text())
+    assert root.tag.endswith("svg") and f"n = {report['n']}" in preview.read_text()
+    assert report["outputs"]["preview"] == str(preview)
+
+
+def test_no_foot_lock_keeps_the_base_root_path_exactly(samples, tmp_path):
+    result = run_command(full_args(samples, tmp_path, "--no-foot-lock"), tmp_path)
+    assert result.returncode == 0, result.stderr
+    written, base = read_bvh(outputs(tmp_path)[0]), read_bvh(samples[1])
+    np.testing.assert_allclose(written.motion[:, :3], base.motion[:, :3], atol=1e-3)
+    assert json.loads(outputs(tmp_path)[1].read_text())["figures"]["cleanup"]["foot_lock"] is False
+
+
+@pytest.mark.parametrize("flag, value, message", [
+    ("--smooth", "0", "--smooth must be a cut-off above 0 Hz"),
+    ("--smooth", "45", "--smooth 45 Hz must be below half the base clip's frame rate"),
+    ("--clamp", "-1", "--clamp must be 0 degrees or more"),
+])
+def test_bad_clean_up_settings_are_bad_input(samples, tmp_path, flag, value, message):
+    result = run_command(full_args(samples, tmp_path, flag, value), tmp_path)
+    assert_bad_input(result, tmp_path, message)
+
+
+def test_an_existing_preview_is_refused_without_force(samples, tmp_path):
+    preview = tmp_path / "preview.svg"
+    preview.write_text("mine")
+    result = run_command([samples[0], samples[1], "-o", tmp_path / "out.bvh", "--preview", preview], tmp_path)
+    assert result.returncode == 2 and "exists" in result.stderr
+    assert preview.read_text() == "mine" and not (tmp_path / "out.bvh").exists()
