@@ -16,8 +16,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from pca_blend.core.blend import BlendSettings, analyze_pair, blend_pair, choose_n_components, prepare_pair  # noqa: E402
-from pca_blend.core.blend import BlendResult  # noqa: E402
+from pca_blend.core.blend import analyze_pair, choose_n_components, finish_blend, prepare_pair  # noqa: E402
 from pca_blend.core.bvh import read_bvh  # noqa: E402
 from pca_blend.core.figures import blend_figures, mean_geodesic_deg  # noqa: E402
 from pca_blend.core.recipes import parse_recipe  # noqa: E402
@@ -34,9 +33,7 @@ NEARER_B = {"eq12", "eq13"}
 
 
 def _blend(pair, analysis, recipe_name, n):
-    recipe = parse_recipe(recipe_name)
-    clip = blend_pair(pair, analysis, recipe, n)
-    return BlendResult(clip, pair, analysis, recipe, n, float(analysis.sigma_at(n)))
+    return finish_blend(pair, analysis, parse_recipe(recipe_name), n)
 
 
 def outside_top_share(analysis, a, b, n) -> float:
@@ -47,7 +44,8 @@ def outside_top_share(analysis, a, b, n) -> float:
 
 
 def alignment_table(folder: Path) -> list[str]:
-    lines = ["| pair | mode | cycles A / B | mean angle A↔B after alignment (°) | eq11 foot skate (leg/s) | base's own (leg/s) |",
+    lines = ["| pair | mode | cycles A / B | mean angle A↔B after alignment (°) | eq11 foot skate, raw (leg/s) | "
+             "base's own (leg/s) |",
              "|---|---|---|---:|---:|---:|"]
     for name_a, name_b in PAIRS:
         a, b = read_bvh(folder / name_a), read_bvh(folder / name_b)
@@ -61,7 +59,7 @@ def alignment_table(folder: Path) -> list[str]:
             used = pair.alignment.mode + (" (fell back)" if pair.alignment.mode != mode else "")
             lines.append(
                 f"| {a.name} + {b.name} | {used} | {cycles} | {figures['geodesic_a_to_b_deg']:.2f} | "
-                f"{figures['foot_skate']['result_leg_lengths_per_s']:.3f} | "
+                f"{figures['foot_skate']['raw_leg_lengths_per_s']:.3f} | "
                 f"{figures['foot_skate']['base_leg_lengths_per_s']:.3f} |"
             )
     return lines
@@ -69,8 +67,8 @@ def alignment_table(folder: Path) -> list[str]:
 
 def recipe_table(folder: Path, mode: str) -> list[str]:
     lines = ["| pair | recipe | n (σ) | to A (°) | to B (°) | nearer | paper's claim | Euler RMS to A / B (°) | "
-             "(B−A) outside top n | foot skate (leg/s) | contact frames |",
-             "|---|---|---|---:|---:|---|---|---:|---:|---:|---:|"]
+             "(B−A) outside top n | contact frames |",
+             "|---|---|---|---:|---:|---|---|---:|---:|---:|"]
     for name_a, name_b in PAIRS:
         a, b = read_bvh(folder / name_a), read_bvh(folder / name_b)
         pair = prepare_pair(a, b, align=mode)
@@ -79,7 +77,7 @@ def recipe_table(folder: Path, mode: str) -> list[str]:
         share = outside_top_share(analysis, pair.alignment.a_on_base, pair.alignment.b_on_base, n)
         for recipe in RECIPES:
             figures = blend_figures(_blend(pair, analysis, recipe, n))
-            to_a, to_b = figures["geodesic_to_a_deg"], figures["geodesic_to_b_deg"]
+            to_a, to_b = figures["raw"]["geodesic_to_a_deg"], figures["raw"]["geodesic_to_b_deg"]
             nearer = "A" if to_a < to_b else "B"
             if recipe in NEARER_A:
                 claim = "holds" if nearer == "A" else "fails"
@@ -90,8 +88,37 @@ def recipe_table(folder: Path, mode: str) -> list[str]:
             lines.append(
                 f"| {a.name} + {b.name} | {recipe} | {n} ({analysis.sigma_at(n):.3f}) | {to_a:.2f} | {to_b:.2f} | "
                 f"{nearer} | {claim} | {figures['euler_rms_to_a_deg']:.2f} / {figures['euler_rms_to_b_deg']:.2f} | "
-                f"{share:.2f} | {figures['foot_skate']['result_leg_lengths_per_s']:.3f} | "
-                f"{figures['contact_frames']} |"
+                f"{share:.2f} | {figures['contact_frames']} |"
+            )
+    return lines
+
+
+def cleanup_table(folder: Path, mode: str) -> list[str]:
+    lines = ["| pair | recipe | foot skate: base's own | raw | cleaned | target (1.2 × own + 0.02) | "
+             "root drop, max (% leg) | to A / B cleaned (°) | eq9 values held by --clamp 5 |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
+    from pca_blend.core.blend import BlendSettings
+    from pca_blend.core.contacts import find_feet, leg_length
+
+    for name_a, name_b in PAIRS:
+        a, b = read_bvh(folder / name_a), read_bvh(folder / name_b)
+        pair = prepare_pair(a, b, align=mode)
+        analysis = analyze_pair(pair)
+        n = choose_n_components(analysis, None, 0.9)
+        leg = min(leg_length(b.skeleton, foot) for foot in find_feet(b.skeleton))
+        held = blend_figures(finish_blend(pair, analysis, parse_recipe("eq9"), n,
+                                          BlendSettings(clamp_deg=5.0, foot_lock=False)))["cleanup"]["clamp_held"]
+        for recipe in RECIPES:
+            figures = blend_figures(_blend(pair, analysis, recipe, n))
+            skate = figures["foot_skate"]
+            target = 1.2 * skate["base_leg_lengths_per_s"] + 0.02
+            verdict = "reported" if recipe == "eq9" else ("met" if skate["result_leg_lengths_per_s"] <= target else "MISSED")
+            lines.append(
+                f"| {a.name} + {b.name} | {recipe} | {skate['base_leg_lengths_per_s']:.3f} | "
+                f"{skate['raw_leg_lengths_per_s']:.3f} | {skate['result_leg_lengths_per_s']:.3f} | "
+                f"{target:.3f} ({verdict}) | {100 * figures['cleanup']['root_drop_max'] / leg:.1f} | "
+                f"{figures['geodesic_to_a_deg']:.2f} / {figures['geodesic_to_b_deg']:.2f} | "
+                f"{held if recipe == 'eq9' else ''} |"
             )
     return lines
 
@@ -107,6 +134,8 @@ def main(argv: list[str]) -> int:
 
     print(f"\n## Recipes under the default alignment ({DEFAULT_ALIGN})\n")
     print("\n".join(recipe_table(folder, DEFAULT_ALIGN)))
+    print(f"\n## Clean-up under the default settings (foot lock on)\n")
+    print("\n".join(cleanup_table(folder, DEFAULT_ALIGN)))
     return 0
 
 
