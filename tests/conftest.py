@@ -55,3 +55,19 @@ def empty_blender(bpy_module):
     bpy_module.ops.wm.read_factory_settings(use_empty=True)
     yield bpy_module
     bpy_module.ops.wm.read_factory_settings(use_empty=True)
+
+
+@pytest.fixture(scope="module")
+def addon(bpy_module):
+    """pca_blend registered once per test module, as Blender registers an enabled add-on."""
+    import pca_blend.blender as layer
+
+    layer.register()
+    yield layer
+    layer.unregister()
+
+
+@pytest.fixture
+def scene(addon, empty_blender):
+    """An empty scene with the add-on registered."""
+    return empty_blender.context.scene

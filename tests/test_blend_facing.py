@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from conftest import mocap_files
-from pca_blend.core.angles import euler_to_matrix, geodesic_angle, matrix_to_euler
+from helpers import max_rotation_difference_deg
+from pca_blend.core.angles import euler_to_matrix, matrix_to_euler
 from pca_blend.core.blend import BlendSettings, blend_clips
 from pca_blend.core.bvh import read_bvh
 from pca_blend.core.facing import heading_matrices
@@ -30,20 +31,6 @@ def turned(clip, degrees):
     return clip.with_motion(motion)
 
 
-def rotation_difference_deg(clip_x, clip_y):
-    """Largest angle between the clips' joint rotations, over joints and frames."""
-    worst = 0.0
-    for index, joint in enumerate(clip_x.skeleton.joints):
-        if len(joint.rotation_order) != 3:
-            continue
-        columns = [c for c, ch in zip(clip_x.skeleton.channel_columns(index), joint.channels)
-                   if ch.endswith("rotation")]
-        rx = euler_to_matrix(clip_x.motion[:, columns], joint.rotation_order)
-        ry = euler_to_matrix(clip_y.motion[:, columns], joint.rotation_order)
-        worst = max(worst, float(np.degrees(geodesic_angle(rx, ry)).max()))
-    return worst
-
-
 def pairs():
     files = {p.name: p for p in mocap_files()}
     chosen = [("walk_a", "sample_bvh/walk_a.bvh", "sample_bvh/walk_b.bvh")]
@@ -61,7 +48,7 @@ def test_turning_the_other_clip_90_degrees_changes_the_result_by_at_most_a_hundr
     settings = BlendSettings(recipe=recipe, n_components=3)
     straight = blend_clips(a, b, settings).clip
     across = blend_clips(turned(a, 90.0), b, settings).clip
-    assert rotation_difference_deg(straight, across) <= 0.01
+    assert max_rotation_difference_deg(straight, across) <= 0.01
     np.testing.assert_allclose(straight.motion[:, :3], across.motion[:, :3], atol=1e-9)
 
 
@@ -71,7 +58,7 @@ def test_turning_the_base_clip_turns_the_result_with_it(path_a, path_b):
     settings = BlendSettings(recipe="eq11", n_components=3)
     straight = blend_clips(a, b, settings).clip
     base_turned = blend_clips(a, turned(b, 90.0), settings).clip
-    assert rotation_difference_deg(turned(straight, 90.0), base_turned) <= 0.01
+    assert max_rotation_difference_deg(turned(straight, 90.0), base_turned) <= 0.01
 
 
 def test_without_facing_alignment_eq9_adds_the_shared_heading_twice():

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from conftest import mocap_files, sample_files
+from helpers import fcurve_keys
 from pca_blend.core.angles import euler_to_matrix, geodesic_angle
 from pca_blend.core.bvh import read_bvh
 
@@ -150,25 +151,14 @@ def test_bake_leaves_the_source_action_untouched(empty_blender, samples_or_mocap
 
     obj, extracted = _import(empty_blender.context, samples_or_mocap)
     action = compat.assigned_action(obj)
-    before = _all_keys(obj)
+    before = fcurve_keys(obj)
     pipeline.bake_result(empty_blender.context, obj, _perturbed(extracted).with_motion(
         _perturbed(extracted).motion, name="other"))
     assert compat.assigned_action(obj) == action
-    after = _all_keys(obj)
+    after = fcurve_keys(obj)
     assert before.keys() == after.keys()
     for key in before:
         np.testing.assert_array_equal(before[key], after[key])
-
-
-def _all_keys(obj):
-    from pca_blend.blender import compat
-
-    keys = {}
-    for curve in compat.fcurves_of(obj):
-        co = np.empty(2 * len(curve.keyframe_points), dtype=np.float32)
-        curve.keyframe_points.foreach_get("co", co)
-        keys[(curve.data_path, curve.array_index)] = co
-    return keys
 
 
 @pytest.fixture

@@ -15,21 +15,6 @@ import pytest
 pytestmark = pytest.mark.blender
 
 
-@pytest.fixture(scope="module")
-def addon(bpy_module):
-    """pca_blend registered once for this module, as Blender registers an enabled add-on."""
-    import pca_blend.blender as layer
-
-    layer.register()
-    yield layer
-    layer.unregister()
-
-
-@pytest.fixture
-def scene(addon, empty_blender):
-    return empty_blender.context.scene
-
-
 @pytest.fixture
 def settings(scene):
     return scene.pca_blend

@@ -5,28 +5,13 @@ import types
 import numpy as np
 import pytest
 
-from pca_blend.core.angles import euler_to_matrix, geodesic_angle
 from pca_blend.core.blend import BlendSettings, blend_clips
+from helpers import fcurve_keys, max_rotation_difference_deg
 from pca_blend.core.bvh import read_bvh
 
 properties = pytest.importorskip("pca_blend.blender.properties")
 
 pytestmark = pytest.mark.blender
-
-
-@pytest.fixture(scope="module")
-def addon(bpy_module):
-    """pca_blend registered once for this module, as Blender registers an enabled add-on."""
-    import pca_blend.blender as layer
-
-    layer.register()
-    yield layer
-    layer.unregister()
-
-
-@pytest.fixture
-def scene(addon, empty_blender):
-    return empty_blender.context.scene
 
 
 @pytest.fixture
@@ -39,30 +24,6 @@ def imported(scene, samples, bpy_module):
 def _datablocks(bpy):
     return {kind: sorted(i.name for i in getattr(bpy.data, kind))
             for kind in ("objects", "armatures", "actions", "meshes", "collections")}
-
-
-def _keys(obj):
-    from pca_blend.blender import compat
-
-    out = {}
-    for curve in compat.fcurves_of(obj):
-        co = np.empty(2 * len(curve.keyframe_points), dtype=np.float32)
-        curve.keyframe_points.foreach_get("co", co)
-        out[(curve.data_path, curve.array_index)] = co
-    return out
-
-
-def _max_rotation_error_deg(clip_a, clip_b):
-    worst = 0.0
-    for index, joint in enumerate(clip_a.skeleton.joints):
-        if not joint.rotation_order:
-            continue
-        columns = [c for c, ch in zip(clip_a.skeleton.channel_columns(index), joint.channels)
-                   if ch.endswith("rotation")]
-        ra = euler_to_matrix(clip_a.motion[:, columns], joint.rotation_order)
-        rb = euler_to_matrix(clip_b.motion[:, columns], joint.rotation_order)
-        worst = max(worst, float(np.degrees(geodesic_angle(ra, rb)).max()))
-    return worst
 
 
 def test_import_pair_makes_two_armatures_and_sets_the_scene_to_the_clips(imported, scene, samples):
@@ -123,7 +84,7 @@ def test_bake_makes_a_new_armature_with_a_named_action_and_leaves_the_sources_al
 
     sources = imported.source_a, imported.source_b
     actions = [compat.assigned_action(o) for o in sources]
-    keys_before = [_keys(o) for o in sources]
+    keys_before = [fcurve_keys(o) for o in sources]
     imported.recipe = "eq11"
     bpy_module.ops.pca_blend.analyze()
     imported.pick_n_by_sigma = False
@@ -136,7 +97,7 @@ def test_bake_makes_a_new_armature_with_a_named_action_and_leaves_the_sources_al
     assert result.data not in (sources[0].data, sources[1].data)
     for obj, action, before in zip(sources, actions, keys_before):
         assert compat.assigned_action(obj) == action
-        after = _keys(obj)
+        after = fcurve_keys(obj)
         assert after.keys() == before.keys()
         assert all(np.array_equal(after[k], before[k]) for k in before)
 
@@ -152,7 +113,7 @@ def test_bake_carries_the_core_blend_of_the_extracted_clips(imported, bpy_module
     expected = blend_clips(pipeline.extract_clip(imported.source_a), pipeline.extract_clip(imported.source_b),
                            BlendSettings(recipe="eq13", n_components=4)).clip
     baked = pipeline.extract_clip(imported.result)
-    assert _max_rotation_error_deg(expected, baked) < 0.001
+    assert max_rotation_difference_deg(expected, baked) < 0.001
     columns = expected.skeleton.position_columns()
     np.testing.assert_allclose(baked.motion[:, columns], expected.motion[:, columns], atol=1e-3)
 
@@ -170,7 +131,7 @@ def test_a_custom_recipe_bakes_like_its_preset(imported, bpy_module):
     imported.custom_recipe = "B.rest + A.top - mean"
     bpy_module.ops.pca_blend.bake()
     custom = pipeline.extract_clip(imported.result)
-    assert _max_rotation_error_deg(preset, custom) < 1e-6
+    assert max_rotation_difference_deg(preset, custom) < 1e-6
 
 
 def test_a_bad_custom_recipe_is_reported_and_bakes_nothing(imported, bpy_module):
@@ -209,7 +170,7 @@ def test_export_writes_the_inputs_layout_and_keeps_edits_made_after_the_bake(imp
     assert [(j.name, j.parent, j.channels) for j in written.skeleton.joints] == \
            [(j.name, j.parent, j.channels) for j in base.skeleton.joints]
     assert written.frame_count == base.frame_count and written.frame_time == pytest.approx(base.frame_time)
-    assert _max_rotation_error_deg(as_baked, written) < 0.001
+    assert max_rotation_difference_deg(as_baked, written) < 0.001
     moved = np.linalg.norm(written.motion[0, :3] - as_baked.motion[0, :3])
     assert moved == pytest.approx(5.0, abs=1e-3)  # the edit, in the file's axes
     np.testing.assert_allclose(written.motion[1:, :3], as_baked.motion[1:, :3], atol=1e-3)
@@ -325,7 +286,7 @@ def test_bake_follows_the_alignment_and_facing_settings(imported, bpy_module, mo
     assert bpy_module.ops.pca_blend.bake() == {'FINISHED'}
     expected = blend_clips(pipeline.extract_clip(imported.source_a), pipeline.extract_clip(imported.source_b),
                            BlendSettings(recipe="eq11", n_components=4, align=mode, align_facing=facing)).clip
-    assert _max_rotation_error_deg(expected, pipeline.extract_clip(imported.result)) < 0.001
+    assert max_rotation_difference_deg(expected, pipeline.extract_clip(imported.result)) < 0.001
 
 
 
@@ -340,14 +301,14 @@ def test_compare_overlays_the_three_armatures_in_their_own_bone_colours(imported
     from pca_blend.blender import compat
 
     a, b, result = _bake_for_comparison(imported, bpy_module)
-    keys = [_keys(o) for o in (a, b)]
+    keys = [fcurve_keys(o) for o in (a, b)]
     assert bpy_module.ops.pca_blend.compare(mode='OVERLAY') == {'FINISHED'}
     colours = {obj.name: {pb.color.palette for pb in obj.pose.bones} for obj in (a, b, result)}
     assert colours == {a.name: {'THEME04'}, b.name: {'THEME02'}, result.name: {'THEME03'}}
     assert all(tuple(o.delta_location) == (0.0, 0.0, 0.0) for o in (a, b, result))
     assert all(o.show_in_front for o in (a, b, result))
     for obj, before in zip((a, b), keys):  # the sources' animation is left alone
-        after = _keys(obj)
+        after = fcurve_keys(obj)
         assert all(np.array_equal(after[k], before[k]) for k in before)
     assert all(bone.color.palette == 'DEFAULT' for bone in a.data.bones)  # and their armature data
 
@@ -383,18 +344,18 @@ def test_live_rebakes_the_result_in_place_when_a_setting_changes(imported, bpy_m
     assert _all_datablocks(bpy_module) == before  # nothing piles up
     expected = blend_clips(pipeline.extract_clip(a), pipeline.extract_clip(b),
                            BlendSettings(recipe="eq13", n_components=6)).clip
-    assert _max_rotation_error_deg(expected, pipeline.extract_clip(result)) < 0.001
+    assert max_rotation_difference_deg(expected, pipeline.extract_clip(result)) < 0.001
 
 
 def test_live_off_leaves_the_result_alone(imported, bpy_module):
     from pca_blend.blender import compat, live
 
     _, _, result = _bake_for_comparison(imported, bpy_module)
-    keys = _keys(result)
+    keys = fcurve_keys(result)
     imported.live = False
     imported.n_components = 7
     assert not live.rebake_if_live(bpy_module.context)
-    after = _keys(result)
+    after = fcurve_keys(result)
     assert all(np.array_equal(after[k], keys[k]) for k in keys)
 
 

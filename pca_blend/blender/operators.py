@@ -124,22 +124,13 @@ class PCABLEND_OT_analyze(bpy.types.Operator):
         return _sources_ready(cls, context)
 
     def execute(self, context):
-        from ..core.blend import analyze_pair, prepare_pair
-        from . import pipeline, workflow
+        from . import workflow
 
         settings = _settings(context)
 
         def work(progress):
-            progress(0.1, "extract")
-            clip_a = pipeline.extract_clip(settings.source_a)
-            clip_b = pipeline.extract_clip(settings.source_b)
-            progress(0.5, "analyze")
-            chosen = workflow.blend_settings(settings)
-            pair = prepare_pair(clip_a, clip_b, base=chosen.base, frame_count=chosen.frame_count,
-                                align=chosen.align, align_facing=chosen.align_facing)
+            pair, analysis = workflow.analyze_scene(settings, progress)
             _report_warnings(self, pair.alignment)
-            analysis = analyze_pair(pair)
-            workflow.store_analysis(settings, analysis)
             n = properties.effective_n(settings)
             if n > analysis.channel_count:
                 return f"K = {analysis.channel_count}; n = {n} is more than K"

@@ -32,6 +32,23 @@ def store_analysis(settings, analysis) -> None:
     settings.analysis_key = properties.current_analysis_key(settings)
 
 
+def analyze_scene(settings, progress=None):
+    """Extract both sources' actions, pair them and fit the PCA; the eigenvalues are kept."""
+    from ..core.blend import analyze_pair, prepare_pair
+
+    progress = progress or (lambda fraction, text: None)
+    progress(0.1, "extract")
+    clip_a = pipeline.extract_clip(settings.source_a)
+    clip_b = pipeline.extract_clip(settings.source_b)
+    progress(0.5, "analyze")
+    chosen = blend_settings(settings)
+    pair = prepare_pair(clip_a, clip_b, base=chosen.base, frame_count=chosen.frame_count,
+                        align=chosen.align, align_facing=chosen.align_facing)
+    analysis = analyze_pair(pair)
+    store_analysis(settings, analysis)
+    return pair, analysis
+
+
 def blend_scene(settings, progress=None) -> BlendResult:
     """Extract both sources' actions and blend them as the settings say."""
     progress = progress or (lambda fraction, text: None)

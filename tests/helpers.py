@@ -1,0 +1,35 @@
+"""Measures the tests share: keys of an armature's action, rotation differences of two clips."""
+
+import numpy as np
+
+from pca_blend.core.angles import euler_to_matrix, geodesic_angle
+
+
+def fcurve_keys(obj) -> dict:
+    """(data path, index) -> the keys' (frame, value) pairs of the object's action, as Blender stores them."""
+    from pca_blend.blender import compat
+
+    keys = {}
+    for curve in compat.fcurves_of(obj):
+        co = np.empty(2 * len(curve.keyframe_points), dtype=np.float32)
+        curve.keyframe_points.foreach_get("co", co)
+        keys[(curve.data_path, curve.array_index)] = co
+    return keys
+
+
+def same_keys(before: dict, after: dict) -> bool:
+    return before.keys() == after.keys() and all(np.array_equal(before[k], after[k]) for k in before)
+
+
+def max_rotation_difference_deg(clip_x, clip_y) -> float:
+    """Largest angle (degrees) between the clips' local joint rotations, over joints and frames."""
+    worst = 0.0
+    for index, joint in enumerate(clip_x.skeleton.joints):
+        if len(joint.rotation_order) != 3:
+            continue
+        columns = [c for c, ch in zip(clip_x.skeleton.channel_columns(index), joint.channels)
+                   if ch.endswith("rotation")]
+        rx = euler_to_matrix(clip_x.motion[:, columns], joint.rotation_order)
+        ry = euler_to_matrix(clip_y.motion[:, columns], joint.rotation_order)
+        worst = max(worst, float(np.degrees(geodesic_angle(rx, ry)).max()))
+    return worst
