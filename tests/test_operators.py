@@ -368,3 +368,16 @@ def test_a_live_error_is_shown_in_the_panel_not_raised(imported, bpy_module):
     imported.custom_recipe = "A.top +"
     assert not live.rebake_if_live(bpy_module.context)
     assert imported.live_status.startswith("Live: recipe 'A.top +'")
+
+
+def test_an_exported_result_reimports_into_blender_as_the_result(imported, bpy_module, tmp_path):
+    from pca_blend.blender import pipeline
+
+    bpy_module.ops.pca_blend.bake()
+    result = pipeline.extract_clip(imported.result)
+    path = tmp_path / "blend.bvh"
+    bpy_module.ops.pca_blend.export_bvh(filepath=str(path))
+    again = pipeline.extract_clip(pipeline.import_bvh(bpy_module.context, str(path)))
+    assert again.frame_count == result.frame_count
+    assert max_rotation_difference_deg(result, again) < 0.05
+    np.testing.assert_allclose(again.motion[:, :3], result.motion[:, :3], atol=1e-3)

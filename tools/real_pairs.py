@@ -95,8 +95,9 @@ def recipe_table(folder: Path, mode: str) -> list[str]:
 
 def cleanup_table(folder: Path, mode: str) -> list[str]:
     lines = ["| pair | recipe | foot skate: base's own | raw | cleaned | target (1.2 × own + 0.02) | "
-             "root drop, max (% leg) | to A / B cleaned (°) | eq9 values held by --clamp 5 |",
-             "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
+             "root drop, max (% leg) | to A / B cleaned (°) | mean jerk, --smooth 6 (rad/s³) | "
+             "eq9 values held by --clamp 5 |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
     from pca_blend.core.blend import BlendSettings
     from pca_blend.core.contacts import find_feet, leg_length
 
@@ -110,6 +111,8 @@ def cleanup_table(folder: Path, mode: str) -> list[str]:
                                           BlendSettings(clamp_deg=5.0, foot_lock=False)))["cleanup"]["clamp_held"]
         for recipe in RECIPES:
             figures = blend_figures(_blend(pair, analysis, recipe, n))
+            smoothed = blend_figures(finish_blend(pair, analysis, parse_recipe(recipe), n,
+                                                  BlendSettings(smooth_hz=6.0)))["cleanup"]
             skate = figures["foot_skate"]
             target = 1.2 * skate["base_leg_lengths_per_s"] + 0.02
             verdict = "reported" if recipe == "eq9" else ("met" if skate["result_leg_lengths_per_s"] <= target else "MISSED")
@@ -118,6 +121,7 @@ def cleanup_table(folder: Path, mode: str) -> list[str]:
                 f"{skate['raw_leg_lengths_per_s']:.3f} | {skate['result_leg_lengths_per_s']:.3f} | "
                 f"{target:.3f} ({verdict}) | {100 * figures['cleanup']['root_drop_max'] / leg:.1f} | "
                 f"{figures['geodesic_to_a_deg']:.2f} / {figures['geodesic_to_b_deg']:.2f} | "
+                f"{smoothed['jerk_before']:,.0f} → {smoothed['jerk_after']:,.0f} | "
                 f"{held if recipe == 'eq9' else ''} |"
             )
     return lines

@@ -70,9 +70,12 @@ def _run(operator, context, work) -> set[str]:
     return {'FINISHED'}
 
 
-def _report_warnings(operator, alignment) -> None:
-    for warning in alignment.warnings:
+def _report_warnings(operator, pair) -> None:
+    for warning in pair.alignment.warnings:
         operator.report({'WARNING'}, warning)
+    if pair.euler_repairs:
+        operator.report({'INFO'}, "Euler angles kept continuous near gimbal lock in: "
+                                  + ", ".join(pair.euler_repairs))
 
 
 class PCABLEND_OT_import_pair(bpy.types.Operator):
@@ -130,7 +133,7 @@ class PCABLEND_OT_analyze(bpy.types.Operator):
 
         def work(progress):
             pair, analysis = workflow.analyze_scene(settings, progress)
-            _report_warnings(self, pair.alignment)
+            _report_warnings(self, pair)
             n = properties.effective_n(settings)
             if n > analysis.channel_count:
                 return f"K = {analysis.channel_count}; n = {n} is more than K"
@@ -155,7 +158,7 @@ class PCABLEND_OT_bake(bpy.types.Operator):
 
         def work(progress):
             obj, result = workflow.bake_scene(context, progress)
-            _report_warnings(self, result.pair.alignment)
+            _report_warnings(self, result.pair)
             for other in context.view_layer.objects:
                 other.select_set(False)
             obj.select_set(True)
