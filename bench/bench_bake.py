@@ -334,9 +334,8 @@ def breakdown_table(rows: list[dict]) -> list[str]:
 def batch_table(report: dict, wall: float) -> list[str]:
     timings = report["timings"]
     lines = ["| stage | seconds |", "|---|---:|"]
-    for stage in ("read", "import", "extract", "analyze", "bake", "write"):
-        if stage in timings:
-            lines.append(f"| {stage} | {timings[stage]:.2f} |")
+    for stage, seconds in timings.items():  # in the order the batch command ran them
+        lines.append(f"| {stage} | {seconds:.2f} |")
     lines.append(f"| **total (sum of stages)** | **{sum(timings.values()):.2f}** |")
     lines.append(f"| run() wall time | {wall:.2f} |")
     return lines
