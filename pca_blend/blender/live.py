@@ -43,6 +43,9 @@ def rebake_if_live(context=None) -> bool:
     except PcaBlendError as error:
         settings.live_status = f"Live: {str(error).splitlines()[0]}"
         return False
+    except Exception as error:  # a bug of ours: shown, not raised into Blender's event loop
+        settings.live_status = f"Live failed unexpectedly ({type(error).__name__}: {error})"
+        return False
     settings.live_status = f"Live: '{obj.name}' (σ = {result.sigma:.4f})"
     return True
 

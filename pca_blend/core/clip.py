@@ -6,6 +6,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from .errors import PcaBlendError
+
 POSITION_CHANNELS = ("Xposition", "Yposition", "Zposition")
 ROTATION_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")
 
@@ -147,8 +149,6 @@ MAX_FRAME_TIME = 3600.0
 
 def check_frame_time(clip: Clip) -> None:
     """Refuse frame times no motion capture has (they overflow speeds and Blender's frame rate)."""
-    from .errors import PcaBlendError
-
     if not MIN_FRAME_TIME <= clip.frame_time <= MAX_FRAME_TIME:
         raise PcaBlendError(
             f"{clip.source or clip.name}: frame time {clip.frame_time:g} s is outside the range "
