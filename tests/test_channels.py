@@ -95,6 +95,8 @@ def test_extracted_rotations_match_the_file_on_every_joint_and_frame(empty_blend
         assert error[~at_gimbal].max(initial=0.0) < EXTRACTION_TOLERANCE_DEG, name
         assert error[at_gimbal].max(initial=0.0) < GIMBAL_KEY_TOLERANCE_DEG, name
     assert gimbal_key_count <= 0.005 * expected.frame_count * len(errors)  # rare, not a loophole
+    if path in sample_files():
+        assert gimbal_key_count == 0  # the samples hold every key to 0.05°, as the issue asks
 
 
 @pytest.mark.parametrize("path", _files())
