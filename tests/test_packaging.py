@@ -133,7 +133,8 @@ def test_zip_holds_every_blender_module(zip_names):
     assert modules <= zip_names
 
 
-@pytest.mark.parametrize("folder", ["tests", "bench", ".ci", "tools", "requirements", "sample_bvh", "out", "dist"])
+@pytest.mark.parametrize("folder", ["tests", "bench", ".ci", "tools", "requirements", "sample_bvh", "out", "dist",
+                                    "docs"])
 def test_zip_leaves_out_development_folder(zip_names, folder):
     assert not [name for name in zip_names if name.startswith(folder + "/")]
 

@@ -26,7 +26,7 @@ BASES = ("a", "b")
 DEFAULT_RECIPE = "eq11"
 DEFAULT_SIGMA = 0.9
 DEFAULT_BASE = "b"  # as in the paper: the result takes B's root translation
-DEFAULT_ALIGN = "cycle"  # measured best on the real walking pairs: see README, "Alignment"
+DEFAULT_ALIGN = "cycle"  # measured best on the real walking pairs: README, "Which alignment, measured"
 
 
 @dataclass(frozen=True)
