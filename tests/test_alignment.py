@@ -117,3 +117,12 @@ def test_looping_clips_count_as_cyclic(mocap):
 
 def test_the_default_alignment_is_gait_cycles():
     assert BlendSettings().align == "cycle"
+
+
+def test_dtw_falls_back_with_a_warning_when_one_clip_is_more_than_twice_as_long(walks):
+    a, b = walks
+    short = a.with_motion(a.motion[:100], source="short.bvh")  # 2 s against B's 4 s
+    pair = prepare_pair(short, b.with_motion(np.concatenate([b.motion, b.motion[1:]]), source="long.bvh"),
+                        align="dtw")
+    assert pair.alignment.mode == "resample" and pair.alignment.details["requested"] == "dtw"
+    assert len(pair.alignment.warnings) == 1 and "slope" in pair.alignment.warnings[0]

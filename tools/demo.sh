@@ -24,5 +24,6 @@ mkdir -p out
     -o out/walk_a+walk_b.bvh \
     --report out/report.json \
     --save-blend out/walk_a+walk_b.blend \
+    --preview out/preview.svg \
     --force
 ls -l out/

@@ -88,6 +88,15 @@ def _looped(rotations: np.ndarray) -> np.ndarray:
     return np.concatenate([rotations, rotations, rotations[:1]], axis=0)
 
 
+def _fallback(clip_a: Clip, clip_b: Clip, a: np.ndarray, b: np.ndarray, base: str, frame_count: int | None,
+              requested: str, reason: str) -> Alignment:
+    """`resample`, with a warning saying why the requested mode could not pair the clips."""
+    fallback = align_resample(clip_a, clip_b, a, b, base, frame_count)
+    warning = f"{reason}; aligned by resampling the whole clips instead"
+    return Alignment(fallback.mode, fallback.a_fit, fallback.b_fit, fallback.a_on_base, fallback.b_on_base,
+                     fallback.other_times, (warning,), {"requested": requested})
+
+
 def _paired_positions(base_cycles, base_frame_count: int, other_cycles, other_frame_count: int) -> np.ndarray:
     """For each base frame, the other clip's frame at the same gait phase.
 
@@ -134,11 +143,8 @@ def align_cycle(clip_a: Clip, clip_b: Clip, a: np.ndarray, b: np.ndarray, base: 
     (cycles_a, missing_a), (cycles_b, missing_b) = cycles_of(clip_a, "A"), cycles_of(clip_b, "B")
     missing = [m for m in (missing_a, missing_b) if m]
     if missing:
-        fallback = align_resample(clip_a, clip_b, a, b, base, frame_count)
-        warning = (f"no whole gait cycle found in {' and '.join(missing)}; "
-                   "aligned by resampling the whole clips instead")
-        return Alignment(fallback.mode, fallback.a_fit, fallback.b_fit, fallback.a_on_base, fallback.b_on_base,
-                         fallback.other_times, (warning,), {"requested": "cycle"})
+        return _fallback(clip_a, clip_b, a, b, base, frame_count, "cycle",
+                         f"no whole gait cycle found in {' and '.join(missing)}")
     frames_per_cycle = CYCLE_FRAMES if frame_count is None else frame_count
     base_clip, other_clip = (clip_a, clip_b) if base == "a" else (clip_b, clip_a)
     base_cycles, other_cycles = (cycles_a, cycles_b) if base == "a" else (cycles_b, cycles_a)
@@ -173,7 +179,11 @@ def align_dtw(clip_a: Clip, clip_b: Clip, a: np.ndarray, b: np.ndarray, base: st
     base_rot, other_rot = (a, b) if base == "a" else (b, a)
     base_times = np.arange(base_clip.frame_count) * base_clip.frame_time
     other_times = np.arange(other_clip.frame_count) * other_clip.frame_time
-    paired = warp_times(base_times, pose_features(base_rot), other_times, pose_features(other_rot))
+    try:
+        paired = warp_times(base_times, pose_features(base_rot), other_times, pose_features(other_rot))
+    except PcaBlendError as error:  # e.g. one clip more than twice as long: the slope bound forbids it
+        return _fallback(clip_a, clip_b, a, b, base, frame_count, "dtw",
+                         f"no time warp within the slope bound: {error}")
     other_sampled = sample_frames(other_rot, paired / other_clip.frame_time)
     a_on_base, b_on_base = _on_base(base, base_rot, other_sampled)
     count = base_clip.frame_count if frame_count is None else frame_count
