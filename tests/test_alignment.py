@@ -60,7 +60,9 @@ def test_cycle_mode_time_normalises_every_cycle_to_sixty_frames_for_the_fit(walk
     a, b = walks
     pair = prepare_pair(a, b, align="cycle")
     details = pair.alignment.details
-    assert pair.a.shape[0] == 60 * details["cycles_a"] and pair.b.shape[0] == 60 * details["cycles_b"]
+    used = min(details["cycles_a"], details["cycles_b"])
+    assert details["cycles_used"] == used
+    assert pair.a.shape[0] == pair.b.shape[0] == 60 * used  # one frame count for both (METHOD.md)
     assert details["cycles_a"] >= 3 and details["cycles_b"] >= 3
     assert details["cycle_seconds_a"] == pytest.approx(1.2, abs=0.05)
     assert details["cycle_seconds_b"] == pytest.approx(1.0, abs=0.05)
@@ -69,7 +71,7 @@ def test_cycle_mode_time_normalises_every_cycle_to_sixty_frames_for_the_fit(walk
 def test_frames_sets_the_frames_per_cycle_in_cycle_mode(walks):
     a, b = walks
     pair = prepare_pair(a, b, align="cycle", frame_count=30)
-    assert pair.a.shape[0] == 30 * pair.alignment.details["cycles_a"]
+    assert pair.a.shape[0] == 30 * pair.alignment.details["cycles_used"]
 
 
 def test_a_clip_without_a_gait_cycle_falls_back_with_a_warning(walks):
@@ -126,3 +128,19 @@ def test_dtw_falls_back_with_a_warning_when_one_clip_is_more_than_twice_as_long(
                         align="dtw")
     assert pair.alignment.mode == "resample" and pair.alignment.details["requested"] == "dtw"
     assert len(pair.alignment.warnings) == 1 and "slope" in pair.alignment.warnings[0]
+
+
+
+@pytest.mark.parametrize("mode", ALIGN_MODES)
+def test_both_clips_enter_the_analysis_with_one_frame_count(walks, mode):
+    a, b = walks
+    shorter = a.with_motion(a.motion[:150])  # two whole cycles against B's four
+    pair = prepare_pair(shorter, b, align=mode)
+    assert pair.a.shape == pair.b.shape
+
+
+def test_the_clips_most_central_cycles_are_used():
+    from pca_blend.core.alignment import _central_cycles
+
+    np.testing.assert_array_equal(_central_cycles(np.arange(0, 301, 60), 2), [60, 120, 180])
+    np.testing.assert_array_equal(_central_cycles(np.arange(0, 241, 60), 4), np.arange(0, 241, 60))

@@ -72,3 +72,30 @@ def test_a_cut_off_above_the_nyquist_frequency_is_refused_naming_the_rate(walks)
 
     with pytest.raises(PcaBlendError, match="Nyquist|half|frame rate|fps"):
         blend_clips(a, b, BlendSettings(smooth_hz=40.0, foot_lock=False))  # B runs at 60 fps
+
+
+def one_axis_knees(path):
+    """The sample with knees that bend about X only: a legal layout the two-bone IK cannot write."""
+    from dataclasses import replace
+
+    from pca_blend.core.clip import Skeleton
+
+    clip = read_bvh(path)
+    joints, keep = [], []
+    for index, joint in enumerate(clip.skeleton.joints):
+        columns = clip.skeleton.channel_columns(index)
+        if joint.name in ("LeftLeg", "RightLeg"):
+            keep += [c for c, channel in zip(columns, joint.channels) if channel == "Xrotation"]
+            joints.append(replace(joint, channels=("Xrotation",)))
+        else:
+            keep += columns
+            joints.append(joint)
+    return clip.with_motion(clip.motion[:, keep], skeleton=Skeleton(tuple(joints)))
+
+
+def test_legs_the_ik_cannot_turn_are_left_unlocked_with_a_note_not_an_error():
+    a, b = one_axis_knees("sample_bvh/walk_a.bvh"), one_axis_knees("sample_bvh/walk_b.bvh")
+    result = blend_clips(a, b, BlendSettings(n_components=3))
+    notes = result.cleanup.notes
+    assert result.cleanup.foot_lock is None and len(notes) == 1 and "LeftLeg" in notes[0]
+    assert np.isfinite(result.clip.motion).all()

@@ -83,6 +83,13 @@ def _normalised_cycles(rotations: np.ndarray, boundaries: np.ndarray, frames_per
     return np.concatenate(pieces, axis=0)
 
 
+def _central_cycles(boundaries: np.ndarray, count: int) -> np.ndarray:
+    """The boundaries of the `count` consecutive cycles in the middle of a clip's cycles."""
+    boundaries = np.asarray(boundaries, dtype=float)
+    start = (len(boundaries) - 1 - count) // 2
+    return boundaries[start:start + count + 1]
+
+
 def _looped(rotations: np.ndarray) -> np.ndarray:
     # Cycles of a looping clip may run past its last frame into its start again.
     return np.concatenate([rotations, rotations, rotations[:1]], axis=0)
@@ -146,6 +153,9 @@ def align_cycle(clip_a: Clip, clip_b: Clip, a: np.ndarray, b: np.ndarray, base: 
         return _fallback(clip_a, clip_b, a, b, base, frame_count, "cycle",
                          f"no whole gait cycle found in {' and '.join(missing)}")
     frames_per_cycle = CYCLE_FRAMES if frame_count is None else frame_count
+    # METHOD.md: both clips enter the analysis with one frame count, so each gives as many
+    # cycles as the other has (its most central ones).
+    used = min(cycles_a.count, cycles_b.count)
     base_clip, other_clip = (clip_a, clip_b) if base == "a" else (clip_b, clip_a)
     base_cycles, other_cycles = (cycles_a, cycles_b) if base == "a" else (cycles_b, cycles_a)
     base_rot, other_rot = (a, b) if base == "a" else (b, a)
@@ -158,14 +168,15 @@ def align_cycle(clip_a: Clip, clip_b: Clip, a: np.ndarray, b: np.ndarray, base: 
     details = {
         "cycles_a": int(cycles_a.count), "cycles_b": int(cycles_b.count),
         "cyclic_a": bool(cycles_a.cyclic), "cyclic_b": bool(cycles_b.cyclic),
+        "cycles_used": used,
         "frames_per_cycle": frames_per_cycle,
         "cycle_seconds_a": float(np.mean(np.diff(cycles_a.boundaries)) * clip_a.frame_time),
         "cycle_seconds_b": float(np.mean(np.diff(cycles_b.boundaries)) * clip_b.frame_time),
     }
     return Alignment(
         "cycle",
-        _normalised_cycles(a, np.asarray(cycles_a.boundaries, dtype=float), frames_per_cycle),
-        _normalised_cycles(b, np.asarray(cycles_b.boundaries, dtype=float), frames_per_cycle),
+        _normalised_cycles(a, _central_cycles(cycles_a.boundaries, used), frames_per_cycle),
+        _normalised_cycles(b, _central_cycles(cycles_b.boundaries, used), frames_per_cycle),
         a_on_base, b_on_base, looped_positions * other_clip.frame_time, (), details,
     )
 

@@ -6,6 +6,7 @@ touches Blender.
 
 from __future__ import annotations
 
+import operator
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -125,8 +126,13 @@ def prepare_pair(
     _check_clip(clip_a, "A")
     _check_clip(clip_b, "B")
     check_same_layout(clip_a, clip_b)
-    if frame_count is not None and int(frame_count) < 2:
-        raise PcaBlendError(f"the analysis needs at least 2 frames, got frame count {frame_count}")
+    if frame_count is not None:
+        try:
+            frame_count = operator.index(frame_count)
+        except TypeError:
+            raise PcaBlendError(f"the frame count must be a whole number, got {frame_count!r}") from None
+        if frame_count < 2:
+            raise PcaBlendError(f"the analysis needs at least 2 frames, got frame count {frame_count}")
 
     base_heading = None
     work_a, work_b = clip_a, clip_b
@@ -144,7 +150,7 @@ def prepare_pair(
     b = unwrap(work_b.motion[:, b_columns])
     a, b, repairs = _stabilise(clip_a, a, b)
     # Contacts and cycles come from the clips as they are (their feet on their own paths).
-    alignment = align_frames(align, clip_a, clip_b, a, b, base, None if frame_count is None else int(frame_count))
+    alignment = align_frames(align, clip_a, clip_b, a, b, base, frame_count)
     return PreparedPair(clip_a, clip_b, base, alignment, b_columns, base_heading, repairs, a, b)
 
 
@@ -166,8 +172,8 @@ def choose_n_components(analysis: Analysis, n_components: int | None, sigma: flo
     if n_components is not None and sigma is not None:
         raise PcaBlendError("give either n or a σ target, not both")
     if n_components is not None:
-        return analysis.check_n(int(n_components))
-    return analysis.n_for_sigma(DEFAULT_SIGMA if sigma is None else float(sigma))
+        return analysis.check_n(n_components)  # refuses 2.7 rather than rounding it
+    return analysis.n_for_sigma(DEFAULT_SIGMA if sigma is None else sigma)
 
 
 def blend_rotations(pair: PreparedPair, analysis: Analysis, recipe: Recipe, n_components: int) -> np.ndarray:

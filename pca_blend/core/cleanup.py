@@ -62,11 +62,12 @@ def clean_up(pair: PreparedPair, rotations: np.ndarray, raw: Clip, settings: Ble
 
         try:
             feet = find_feet(pair.base_clip.skeleton)
-        except PcaBlendError as error:  # no two feet: nothing to plant
-            notes.append(f"feet not locked: {error}")
-        else:
             contacts = detect_contacts(pair.base_clip, feet)
             lock = lock_feet(clip, contacts, feet)
+        except PcaBlendError as error:  # no two feet, or legs the IK cannot turn: leave them
+            notes.append(f"feet not locked: {error}")
+            lock = contacts = None
+        else:
             clip = lock.clip
     return Cleanup(clip, settings.clamp_deg, clamp_held, settings.smooth_hz, jerk_before, jerk_after, lock,
                    contacts, tuple(notes))
