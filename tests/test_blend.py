@@ -5,6 +5,7 @@ import pytest
 
 from pca_blend.core.blend import BlendSettings, blend_clips, prepare_pair
 from pca_blend.core.clip import Clip, Joint, Skeleton
+from pca_blend.core.bvh import read_bvh
 from pca_blend.core.errors import PcaBlendError
 
 ROOT_CHANNELS = ("Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation", "Yrotation")
@@ -150,3 +151,27 @@ def test_the_default_picks_n_from_sigma_ninety_percent():
     sigma = result.analysis.sigma
     assert sigma[result.n_components] >= 0.9 - 1e-12 > sigma[result.n_components - 1]
     assert result.sigma == sigma[result.n_components]
+
+
+def test_a_noisy_channel_near_180_degrees_does_not_drift_by_whole_turns():
+    from pca_blend.core.angles import recentre_drifting, unwrap
+
+    rng = np.random.default_rng(5)
+    noisy = np.pi + rng.normal(0, 1.2, (400, 1))  # flips across ±180° frame after frame
+    wrapped = (noisy + np.pi) % (2 * np.pi) - np.pi
+    drifted = unwrap(wrapped)
+    assert np.ptp(drifted) > 4 * np.pi  # unwrapping adds up turns the joint never made
+    spin = np.linspace(0, 6 * np.pi, 400)[:, None]  # a joint that really turns three times
+    a, b, moved = recentre_drifting(np.hstack([drifted[:200], spin[:200]]), np.hstack([drifted[200:], spin[200:]]))
+    assert list(moved) == [0]
+    both = np.concatenate([a, b])
+    assert np.ptp(both[:, 0]) <= 2 * np.pi
+    np.testing.assert_allclose(np.cos(both[:, 0]), np.cos(drifted[:, 0]), atol=1e-12)  # same angles
+    np.testing.assert_allclose(np.sin(both[:, 0]), np.sin(drifted[:, 0]), atol=1e-12)
+    np.testing.assert_array_equal(both[:, 1], spin[:, 0])
+
+
+def test_the_drifting_channels_are_named_in_the_pair(mocap):
+    a = read_bvh(mocap / "131_01.bvh")
+    b = read_bvh(mocap / "131_02.bvh")
+    assert {label.split(".")[0] for label in prepare_pair(a, b).recentred} == {"RThumb"}

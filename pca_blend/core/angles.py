@@ -180,6 +180,38 @@ def align_branch(reference: np.ndarray, other: np.ndarray) -> np.ndarray:
     return other + TAU * turns
 
 
+# Mean resultant length above which a channel's angles cluster on the circle. A steady spin
+# through more than one turn stays below 2 / (3 pi) ~ 0.21 (the most, at one and a half turns).
+CONCENTRATED = 0.25
+
+
+def recentre_drifting(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Channels that unwrapping has let drift by whole turns, put back around their mean.
+
+    A noisy channel near ±180° (say a thumb whose capture flips) jumps by nearly a turn from
+    frame to frame; unwrapping then adds up turns it never made, and the drift swamps the
+    PCA's variance. A channel whose values over A and B span more than a turn while clustering
+    on the circle (mean resultant length above 0.25) is moved, value by value, to the branch
+    nearest its circular mean. Every rotation stays the same; a channel that truly turns
+    round and round (values spread over the circle) is left alone.
+
+    Returns the new (F_a, K) and (F_b, K) arrays and the indices of the channels moved.
+    """
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    both = np.concatenate([a, b], axis=0)
+    span = both.max(axis=0) - both.min(axis=0)
+    sin, cos = np.sin(both).mean(axis=0), np.cos(both).mean(axis=0)
+    drifting = np.flatnonzero((span > TAU) & (np.hypot(sin, cos) > CONCENTRATED))
+    if drifting.size == 0:
+        return a, b, drifting
+    centre = np.arctan2(sin[drifting], cos[drifting])
+    a, b = a.copy(), b.copy()
+    for values in (a, b):
+        values[:, drifting] = centre + (values[:, drifting] - centre + np.pi) % TAU - np.pi
+    return a, b, drifting
+
+
 def _nearest_branch(values: np.ndarray, target: np.ndarray) -> np.ndarray:
     """``values`` shifted by the multiple of 2*pi (element-wise) that brings it nearest ``target``."""
     return values + TAU * np.round((target - values) / TAU)

@@ -14,7 +14,7 @@ import numpy as np
 
 from .alignment import ALIGN_MODES, Alignment, align as align_frames
 from .analysis import Analysis, fit_pca
-from .angles import unwrap
+from .angles import recentre_drifting, unwrap
 from .clip import Clip, check_frame_time
 from .errors import PcaBlendError
 from .recipes import Recipe, evaluate_recipe, parse_recipe
@@ -59,6 +59,7 @@ class PreparedPair:
     euler_repairs: tuple[str, ...] = ()  # joints whose Euler triples were switched near gimbal lock
     a_all: np.ndarray | None = None  # (F_a, K) all of A's rotations as analysed (unwrapped, one branch)
     b_all: np.ndarray | None = None  # (F_b, K) all of B's, lined up with A's columns
+    recentred: tuple[str, ...] = ()  # channels unwrapping had let drift by whole turns, put back
 
     @property
     def a(self) -> np.ndarray:
@@ -149,9 +150,12 @@ def prepare_pair(
     a = unwrap(work_a.rotations)
     b = unwrap(work_b.motion[:, b_columns])
     a, b, repairs = _stabilise(clip_a, a, b)
+    a, b, drifting = recentre_drifting(a, b)
+    labels = [clip_a.skeleton.channel_labels()[i] for i in clip_a.skeleton.rotation_columns()]
     # Contacts and cycles come from the clips as they are (their feet on their own paths).
     alignment = align_frames(align, clip_a, clip_b, a, b, base, frame_count)
-    return PreparedPair(clip_a, clip_b, base, alignment, b_columns, base_heading, repairs, a, b)
+    return PreparedPair(clip_a, clip_b, base, alignment, b_columns, base_heading, repairs, a, b,
+                        tuple(labels[i] for i in drifting))
 
 
 def _stabilise(clip_a: Clip, a: np.ndarray, b: np.ndarray):

@@ -40,6 +40,7 @@ def build_report(result: BlendResult, timings: dict[str, float], outputs: dict[s
             **result.pair.alignment.details,
         },
         "euler_repairs": list(result.pair.euler_repairs),
+        "euler_recentred": list(result.pair.recentred),
         "inputs": [_input_entry("A", result.pair.clip_a), _input_entry("B", result.pair.clip_b)],
         "outputs": dict(outputs or {}),
         "timings": {stage: round(seconds, 6) for stage, seconds in timings.items()},
