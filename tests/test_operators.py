@@ -381,3 +381,58 @@ def test_an_exported_result_reimports_into_blender_as_the_result(imported, bpy_m
     assert again.frame_count == result.frame_count
     assert max_rotation_difference_deg(result, again) < 0.05
     np.testing.assert_allclose(again.motion[:, :3], result.motion[:, :3], atol=1e-3)
+
+
+def test_live_never_rekeys_a_source_picked_as_the_result(imported, bpy_module):
+    from pca_blend.blender import live
+
+    _bake_for_comparison(imported, bpy_module)
+    source = imported.source_b
+    keys = fcurve_keys(source)
+    imported.result = source
+    imported.live = True
+    assert not live.rebake_if_live(bpy_module.context)
+    assert "bake a result" in imported.live_status
+    after = fcurve_keys(source)
+    assert all(np.array_equal(after[k], keys[k]) for k in keys)
+
+
+def test_live_asks_for_a_bake_after_the_base_changed(imported, bpy_module):
+    from pca_blend.blender import live
+
+    _, _, result = _bake_for_comparison(imported, bpy_module)
+    keys = fcurve_keys(result)
+    imported.live = True
+    imported.base = 'A'  # the result's bones are B's: it cannot carry A's timeline in place
+    assert not live.rebake_if_live(bpy_module.context)
+    after = fcurve_keys(result)
+    assert all(np.array_equal(after[k], keys[k]) for k in keys)
+
+
+def test_a_deleted_result_is_no_result(imported, bpy_module):
+    from pca_blend.blender import live
+
+    _, _, result = _bake_for_comparison(imported, bpy_module)
+    bpy_module.context.scene.collection.objects.unlink(result)
+    for collection in result.users_collection:
+        collection.objects.unlink(result)
+    assert not bpy_module.ops.pca_blend.export_bvh.poll()
+    assert not bpy_module.ops.pca_blend.compare.poll()
+    imported.live = True
+    assert not live.rebake_if_live(bpy_module.context)
+
+
+def test_a_bake_after_a_comparison_starts_clean(imported, bpy_module):
+    _bake_for_comparison(imported, bpy_module)
+    bpy_module.ops.pca_blend.compare(mode='SIDE_BY_SIDE')
+    assert bpy_module.ops.pca_blend.bake() == {'FINISHED'}
+    fresh = imported.result
+    assert {pb.color.palette for pb in fresh.pose.bones} == {'DEFAULT'}
+    assert not fresh.show_in_front and tuple(fresh.delta_location) == (0.0, 0.0, 0.0)
+
+
+def test_a_bake_plays_at_the_base_clips_frame_rate(imported, bpy_module, samples):
+    scene = bpy_module.context.scene
+    imported.base = 'A'  # the samples: A at 50 fps, B at 60 fps
+    bpy_module.ops.pca_blend.bake()
+    assert scene.render.fps / scene.render.fps_base == pytest.approx(1.0 / read_bvh(samples[0]).frame_time)

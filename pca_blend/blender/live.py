@@ -33,7 +33,7 @@ def rebake_if_live(context=None) -> bool:
     context = context or bpy.context
     scene = getattr(context, "scene", None)
     settings = getattr(scene, "pca_blend", None)
-    if settings is None or not settings.live or settings.result is None:
+    if settings is None or not settings.live:
         return False
     if settings.source_a is None or settings.source_b is None:
         settings.live_status = "Live: pick A and B"

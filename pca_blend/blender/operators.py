@@ -3,6 +3,9 @@
 Work modules are imported inside ``execute`` so registering the add-on stays cheap.
 """
 
+import os
+import traceback
+
 import bpy
 from bpy.props import BoolProperty, EnumProperty, StringProperty
 from bpy_extras.io_utils import ExportHelper
@@ -61,7 +64,8 @@ def _run(operator, context, work) -> set[str]:
     except OSError as error:
         operator.report({'ERROR'}, f"{error.filename or ''}: {error.strerror or error}")
         return {'CANCELLED'}
-    except Exception as error:  # a bug of ours: still a report, not a traceback in the UI
+    except Exception as error:  # a bug of ours: a report in the UI, the traceback on the console
+        traceback.print_exc()
         operator.report({'ERROR'}, f"PCA Blend failed unexpectedly ({type(error).__name__}: {error}); "
                                    "please report this")
         return {'CANCELLED'}
@@ -110,6 +114,8 @@ class PCABLEND_OT_import_pair(bpy.types.Operator):
             settings.source_a, settings.source_b = obj_a, obj_b
             settings.filepath_a, settings.filepath_b = path_a, path_b
             settings.eigenvalues.clear()
+            settings.result = None  # a result of the previous pair is no result of this one
+            settings.live_status = ""
             return f"Imported A '{obj_a.name}' and B '{obj_b.name}'"
 
         return _run(self, context, work)
@@ -183,7 +189,7 @@ class PCABLEND_OT_export_bvh(bpy.types.Operator, ExportHelper):
     @classmethod
     def poll(cls, context):
         obj = _settings(context).result
-        if obj is None:
+        if obj is None or obj.name not in context.scene.objects:
             cls.poll_message_set("Bake a blend first")
             return False
         if obj.type != 'ARMATURE':
@@ -202,6 +208,8 @@ class PCABLEND_OT_export_bvh(bpy.types.Operator, ExportHelper):
 
         def work(progress):
             progress(0.2, "extract")
+            if os.path.exists(path) and not self.overwrite:
+                raise PcaBlendError(f"{path} exists already: tick Overwrite to replace it")
             pipeline.export_bvh(obj, path, force=self.overwrite)
             return f"Wrote {path}"
 
@@ -211,7 +219,6 @@ class PCABLEND_OT_export_bvh(bpy.types.Operator, ExportHelper):
 # Bone colours of the comparison, as in the paper's figures 8 and 11 (and the SVG preview):
 # Blender's theme colour sets 04 (blue), 02 (orange) and 03 (green).
 COMPARE_PALETTES = {"A": 'THEME04', "B": 'THEME02', "result": 'THEME03'}
-_ORIGINAL_DELTA = "pca_blend_delta_location"  # the user's own delta, kept while comparing
 SIDE_BY_SIDE_GAP = 1.5  # figures this many armature widths apart
 
 
@@ -233,12 +240,14 @@ class PCABLEND_OT_compare(bpy.types.Operator):
         if not _sources_ready(cls, context):
             return False
         result = _settings(context).result
-        if result is None or result.type != 'ARMATURE':
+        if result is None or result.type != 'ARMATURE' or result.name not in context.scene.objects:
             cls.poll_message_set("Bake a blend first")
             return False
         return True
 
     def execute(self, context):
+        from . import pipeline
+
         settings = _settings(context)
         objects = {"A": settings.source_a, "result": settings.result, "B": settings.source_b}
         width = max(_armature_width(obj) for obj in objects.values())
@@ -246,9 +255,9 @@ class PCABLEND_OT_compare(bpy.types.Operator):
             for pose_bone in obj.pose.bones:  # per object: the armatures' own data stay as they are
                 pose_bone.color.palette = COMPARE_PALETTES[label]
             obj.show_in_front = True
-            if _ORIGINAL_DELTA not in obj:
-                obj[_ORIGINAL_DELTA] = tuple(obj.delta_location)
-            original = obj[_ORIGINAL_DELTA]
+            if pipeline.COMPARE_DELTA_PROPERTY not in obj:
+                obj[pipeline.COMPARE_DELTA_PROPERTY] = tuple(obj.delta_location)
+            original = obj[pipeline.COMPARE_DELTA_PROPERTY]
             shift = (slot - 1) * SIDE_BY_SIDE_GAP * width if self.mode == 'SIDE_BY_SIDE' else 0.0
             obj.delta_location = (original[0] + shift, original[1], original[2])
         settings.compare_mode = self.mode

@@ -138,22 +138,47 @@ def extract_clip(obj: bpy.types.Object) -> Clip:
     return clip.with_motion(clip.motion, source=source or obj.name)
 
 
+RESULT_PROPERTY = "pca_blend_result_of"  # on a baked result: the name of the base armature it copies
+COMPARE_DELTA_PROPERTY = "pca_blend_delta_location"  # the user's own delta, kept while comparing
+
+
 def bake_result(context: bpy.types.Context, base_obj: bpy.types.Object, clip: Clip) -> bpy.types.Object:
     """A new armature copied from the base clip's, carrying the clip in a new action.
 
-    The source armatures and their actions are left untouched.
+    The source armatures and their actions are left untouched. What a comparison did to the
+    base (bone colours, drawing in front, a side-by-side offset) is not copied along.
     """
     with nothing_left_on_failure():
         obj = base_obj.copy()  # shares the base's action until a new one is assigned below
         obj.data = base_obj.data.copy()
         obj.name = clip.name
         obj.data.name = clip.name
-        for key in (channels.SOURCE_PROPERTY,):
-            if key in obj:
-                del obj[key]
+        if channels.SOURCE_PROPERTY in obj:
+            del obj[channels.SOURCE_PROPERTY]
+        if COMPARE_DELTA_PROPERTY in obj:
+            obj.delta_location = obj[COMPARE_DELTA_PROPERTY]
+            del obj[COMPARE_DELTA_PROPERTY]
+        obj.show_in_front = False
+        for pose_bone in obj.pose.bones:
+            pose_bone.color.palette = 'DEFAULT'
+        obj[RESULT_PROPERTY] = base_obj.name
         context.collection.objects.link(obj)
         channels.write_clip(obj, clip, clip.name)
         return obj
+
+
+def is_result_of(obj: bpy.types.Object | None, base_obj: bpy.types.Object, scene: bpy.types.Scene) -> bool:
+    """Is `obj` a result baked from `base_obj`, still in the scene, whose action only it uses?
+
+    Only such an armature may be keyed again in place: never a source, a deleted result, or a
+    result of another base (its bones would not fit).
+    """
+    from . import compat
+
+    if obj is None or obj.type != 'ARMATURE' or obj.name not in scene.objects:
+        return False
+    action = compat.assigned_action(obj)
+    return obj.get(RESULT_PROPERTY) == base_obj.name and action is not None and action.users == 1
 
 
 def rebake_in_place(obj: bpy.types.Object, clip: Clip) -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import bpy
 
 from ..core.blend import BlendResult, BlendSettings, blend_clips
+from ..core.errors import PcaBlendError
 from . import pipeline, properties
 
 
@@ -62,16 +63,24 @@ def blend_scene(settings, progress=None) -> BlendResult:
 
 
 def bake_scene(context, progress=None, *, in_place: bool = False) -> tuple[bpy.types.Object, BlendResult]:
-    """Blend and bake: a new result armature, or (in place) new keys on the current result's action."""
+    """Blend and bake: a new result armature, or (in place) new keys on the current result's action.
+
+    In place needs a result baked from the current base and still in the scene; raises
+    otherwise (Live then asks for a bake).
+    """
     settings = context.scene.pca_blend
+    base = base_object(settings)
+    if in_place and not pipeline.is_result_of(settings.result, base, context.scene):
+        raise PcaBlendError("bake a result for the current A, B and base first")
     progress = progress or (lambda fraction, text: None)
     result = blend_scene(settings, progress)
     settings.n_components = result.n_components
     progress(0.6, "bake")
-    target = settings.result
-    if in_place and target is not None and target.type == 'ARMATURE':
-        pipeline.rebake_in_place(target, result.clip)
-        return target, result
-    obj = pipeline.bake_result(context, base_object(settings), result.clip)
+    # The result plays at the base clip's frame rate, whichever clip is the base now.
+    pipeline.set_scene_timing(context.scene, result.clip, max(context.scene.frame_end, result.clip.frame_count))
+    if in_place:
+        pipeline.rebake_in_place(settings.result, result.clip)
+        return settings.result, result
+    obj = pipeline.bake_result(context, base, result.clip)
     settings.result = obj
     return obj, result
