@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import math
 import os
 import sys
 import time
@@ -92,12 +93,14 @@ def _check_request(args) -> None:
         raise PcaBlendError(f"--n must be between 0 and K, got {args.n_components}")
     if args.frames is not None and args.frames < 2:
         raise PcaBlendError(f"--frames must be at least 2, got {args.frames}")
-    if args.smooth is not None and not args.smooth > 0:
-        raise PcaBlendError(f"--smooth must be a cut-off above 0 Hz, got {args.smooth:g}")
-    if args.clamp is not None and not args.clamp >= 0:
-        raise PcaBlendError(f"--clamp must be 0 degrees or more, got {args.clamp:g}")
+    if args.smooth is not None and not (args.smooth > 0 and math.isfinite(args.smooth)):
+        raise PcaBlendError(f"--smooth must be a finite cut-off above 0 Hz, got {args.smooth:g}")
+    if args.clamp is not None and not (args.clamp >= 0 and math.isfinite(args.clamp)):
+        raise PcaBlendError(f"--clamp must be a finite 0 degrees or more, got {args.clamp:g}")
     parse_recipe(args.recipe)
-    outputs = [p for p in (args.output, args.report, args.save_blend, args.preview) if p]
+    outputs = [p for p in (args.output, args.report, args.save_blend, args.preview) if p is not None]
+    if any(not p.strip() for p in outputs):
+        raise PcaBlendError("an output path is empty")
     if len({os.path.realpath(p) for p in outputs}) != len(outputs):
         raise PcaBlendError("the outputs -o, --report, --save-blend and --preview must be different files")
     for path in outputs:
@@ -210,7 +213,10 @@ def run(args, progress=None) -> dict:
         pipeline.export_bvh(result_obj, staged[outputs["bvh"]], force=True)
         if args.save_blend:
             # copy=True: the session keeps no file path; a fresh name means no .blend1 backup.
-            bpy.ops.wm.save_as_mainfile(filepath=staged[outputs["blend"]], copy=True)
+            try:
+                bpy.ops.wm.save_as_mainfile(filepath=staged[outputs["blend"]], copy=True)
+            except RuntimeError as error:  # Blender's own report of a failed save
+                raise PcaBlendError(f"{outputs['blend']}: cannot save: {error}") from None
         done("write")
         report = build_report(result, timings, outputs, {
             "figures": figures,
@@ -237,6 +243,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
         run(args)
+    except OSError as error:  # e.g. the disk filled up while writing
+        sys.stderr.write(f"pca_blend: error: {error.filename or ''}: {error.strerror or error}\n")
+        return EXIT_BAD_INPUT
     except PcaBlendError as error:
         # One line: a recipe error's caret drawing stays for the panel; its column is in line one.
         first_line = str(error).splitlines()[0] if str(error) else type(error).__name__

@@ -227,9 +227,10 @@ def test_no_foot_lock_keeps_the_base_root_path_exactly(samples, tmp_path):
 
 
 @pytest.mark.parametrize("flag, value, message", [
-    ("--smooth", "0", "--smooth must be a cut-off above 0 Hz"),
+    ("--smooth", "0", "--smooth must be a finite cut-off above 0 Hz"),
     ("--smooth", "45", "--smooth 45 Hz must be below half the base clip's frame rate"),
-    ("--clamp", "-1", "--clamp must be 0 degrees or more"),
+    ("--clamp", "-1", "--clamp must be a finite 0 degrees or more"),
+    ("--clamp", "inf", "--clamp must be a finite 0 degrees or more"),
 ])
 def test_bad_clean_up_settings_are_bad_input(samples, tmp_path, flag, value, message):
     result = run_command(full_args(samples, tmp_path, flag, value), tmp_path)
@@ -242,3 +243,10 @@ def test_an_existing_preview_is_refused_without_force(samples, tmp_path):
     result = run_command([samples[0], samples[1], "-o", tmp_path / "out.bvh", "--preview", preview], tmp_path)
     assert result.returncode == 2 and "exists" in result.stderr
     assert preview.read_text() == "mine" and not (tmp_path / "out.bvh").exists()
+
+
+@pytest.mark.parametrize("where", ["/proc/pca_blend_report.json", ""])
+def test_an_output_that_cannot_be_written_is_refused_before_any_work(samples, tmp_path, where):
+    result = run_command([samples[0], samples[1], "-o", tmp_path / "out.bvh", "--report", where], tmp_path)
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert "] import" not in result.stderr and not (tmp_path / "out.bvh").exists()

@@ -11,8 +11,10 @@ set -euo pipefail
 
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
-venv="${VENV:-.venv}"
 bpy_version="${BPY:-5.0}"
+# Another bpy gets a venv of its own, so .venv keeps 5.0 (each wheel is about 370 MB).
+if [[ "$bpy_version" == "5.0" ]]; then default_venv=".venv"; else default_venv=".venv-$bpy_version"; fi
+venv="${VENV:-$default_venv}"
 bash tools/setup_env.sh "$venv" "$bpy_version"
 
 if [[ -z "${PCA_BLEND_MOCAP_DIR:-}" && -d ../shared/mocap ]]; then

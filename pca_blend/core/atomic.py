@@ -31,6 +31,13 @@ def check_writable(path: StrPath, *, force: bool) -> None:
         raise PcaBlendError(f"{path}: cannot write: it is a folder")
     if target.exists() and not force:
         raise PcaBlendError(f"{path}: file exists; use --force (force=True) to overwrite it")
+    # Only trying tells whether the folder takes a new file (read-only mounts, /proc, full disks).
+    try:
+        fd, probe = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".probe", dir=folder)
+    except OSError as error:
+        raise PcaBlendError(f"{path}: cannot write in '{folder}': {error.strerror or error}") from None
+    os.close(fd)
+    _remove_quietly(probe)
 
 
 def _temp_name(path: Path, suffix: str) -> tuple[int, str]:
