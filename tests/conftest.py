@@ -1,6 +1,8 @@
 """Shared fixtures: where the samples and real clips are, and a fresh empty Blender."""
 
+import importlib.util
 import os
+import sys
 import tempfile
 from pathlib import Path
 
@@ -71,3 +73,16 @@ def addon(bpy_module):
 def scene(addon, empty_blender):
     """An empty scene with the add-on registered."""
     return empty_blender.context.scene
+
+
+@pytest.fixture(scope="module")
+def generator():
+    """sample_bvh/make_samples.py as a module (it is a script, not part of the package)."""
+    spec = importlib.util.spec_from_file_location("make_samples", SAMPLE_DIR / "make_samples.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up here
+    try:
+        spec.loader.exec_module(module)
+        yield module
+    finally:
+        sys.modules.pop(spec.name, None)

@@ -1,7 +1,5 @@
 """Foot contacts: feet found by name or shape, contacts from height and speed, foot skate."""
 
-import importlib.util
-import sys
 from dataclasses import replace
 from functools import lru_cache
 
@@ -42,19 +40,6 @@ def sample(name: str) -> Clip:
 @lru_cache(maxsize=None)
 def real(folder: str, name: str) -> Clip:
     return read_bvh(f"{folder}/{name}")
-
-
-@pytest.fixture(scope="module")
-def generator():
-    """sample_bvh/make_samples.py as a module: the styles' known stance lengths."""
-    spec = importlib.util.spec_from_file_location("make_samples", SAMPLE_DIR / "make_samples.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # dataclasses look their module up here
-    try:
-        spec.loader.exec_module(module)
-        yield module
-    finally:
-        sys.modules.pop(spec.name, None)
 
 
 def names(clip: Clip, foot: Foot) -> tuple[str, str, str, str]:

@@ -1,7 +1,6 @@
 """The bundled sample walks: made by their generator, shaped like the paper's data, two
 clearly different styles, feet on the ground."""
 
-import importlib.util
 import sys
 
 import numpy as np
@@ -13,19 +12,6 @@ from pca_blend.core.kinematics import end_site_positions, joint_positions
 
 FRAMES_PER_CYCLE = 60
 NAMES = ("walk_a", "walk_b")
-
-
-@pytest.fixture(scope="module")
-def generator():
-    """sample_bvh/make_samples.py as a module (it is a script, not part of the package)."""
-    spec = importlib.util.spec_from_file_location("make_samples", SAMPLE_DIR / "make_samples.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # dataclasses look their module up here
-    try:
-        spec.loader.exec_module(module)
-        yield module
-    finally:
-        sys.modules.pop(spec.name, None)
 
 
 @pytest.fixture(scope="module")

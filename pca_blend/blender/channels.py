@@ -139,8 +139,7 @@ def read_clip(obj: bpy.types.Object, name: str | None = None) -> Clip:
             # The principal triple (middle angle within ±90°) is what BVH files hold; only 2π
             # jumps are removed, so values match the file's modulo 360°.
             angles = unwrap(matrix_to_euler(file_rotations, order))
-            rotation_columns = [c for c, ch in zip(columns, joint.channels) if ch.endswith("rotation")]
-            motion[:, rotation_columns] = angles
+            motion[:, skeleton.joint_rotation_columns(index)] = angles
         if joint.has_position:
             # The importer keys M0⁻¹ · (p - offset); undo it.
             positions = values("location", pose_bone.location) @ rests[index].T + joint.offset
@@ -195,11 +194,6 @@ class _CurveWriter:
         curve.update()
 
 
-def _rotation_columns(skeleton: Skeleton, index: int) -> list[int]:
-    joint = skeleton.joints[index]
-    return [c for c, ch in zip(skeleton.channel_columns(index), joint.channels) if ch.endswith("rotation")]
-
-
 def _pose_euler_values(obj: bpy.types.Object, clip: Clip, rests: np.ndarray) -> dict[int, np.ndarray]:
     """Blender's (x, y, z) Euler values per rotating joint: R_pose = M0⁻¹ · R_file · M0.
 
@@ -218,7 +212,7 @@ def _pose_euler_values(obj: bpy.types.Object, clip: Clip, rests: np.ndarray) -> 
 
     values = {}
     for (order, mode), indices in groups.items():
-        columns = np.array([_rotation_columns(skeleton, i) for i in indices])  # (G, 3)
+        columns = np.array([skeleton.joint_rotation_columns(i) for i in indices])  # (G, 3)
         file_rotations = euler_to_matrix(clip.motion[:, columns], order)  # (F, G, 3, 3)
         group_rests = rests[indices]
         pose_rotations = np.swapaxes(group_rests, -1, -2) @ file_rotations @ group_rests

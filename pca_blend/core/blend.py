@@ -199,7 +199,8 @@ def result_clip(pair: PreparedPair, rotations: np.ndarray, name: str) -> Clip:
         from .facing import apply_heading
 
         # The base's own root values as reference, so the result stays on the file's Euler branch.
-        reference = base_clip.motion[:, _root_rotation_columns(base_clip)]
+        root = next(i for i, joint in enumerate(base_clip.skeleton.joints) if joint.parent == -1)
+        reference = base_clip.motion[:, base_clip.skeleton.joint_rotation_columns(root)]
         clip = apply_heading(clip, pair.base_heading, reference=reference)
     return clip
 
@@ -209,13 +210,6 @@ def blend_pair(pair: PreparedPair, analysis: Analysis, recipe: Recipe, n_compone
     """The paper's blend, without clean-up, as a clip."""
     rotations = blend_rotations(pair, analysis, recipe, n_components)
     return result_clip(pair, rotations, name or result_name(pair.clip_a, pair.clip_b, recipe, n_components))
-
-
-def _root_rotation_columns(clip: Clip) -> list[int]:
-    skeleton = clip.skeleton
-    root = next(i for i, joint in enumerate(skeleton.joints) if joint.parent == -1)
-    return [c for c, channel in zip(skeleton.channel_columns(root), skeleton.joints[root].channels)
-            if channel.endswith("rotation")]
 
 
 def result_name(clip_a: Clip, clip_b: Clip, recipe: Recipe, n_components: int) -> str:

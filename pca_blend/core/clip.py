@@ -61,6 +61,12 @@ class Skeleton:
         start = sum(len(j.channels) for j in self.joints[:joint_index])
         return list(range(start, start + len(self.joints[joint_index].channels)))
 
+    def joint_rotation_columns(self, joint_index: int) -> list[int]:
+        """Motion columns of one joint's rotation channels, in the file's (rotation) order."""
+        joint = self.joints[joint_index]
+        return [c for c, channel in zip(self.channel_columns(joint_index), joint.channels)
+                if channel in ROTATION_CHANNELS]
+
     def rotation_columns(self) -> np.ndarray:
         """Motion columns holding rotation channels (the analysis uses only these)."""
         kinds = [c for j in self.joints for c in j.channels]

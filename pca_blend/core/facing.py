@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from .angles import axis_rotation, euler_to_matrix, make_continuous, matrix_to_euler, unwrap
-from .clip import ROTATION_CHANNELS, Clip
+from .clip import Clip
 from .errors import PcaBlendError
 from .gimbal import match_branch
 
@@ -61,12 +61,7 @@ def _root(clip: Clip) -> tuple[str, list[int], str]:
         raise PcaBlendError(f"clip {clip.source or clip.name}: the skeleton has no root joint")
     index = roots[0]  # a BVH file has one ROOT; were there more, the first sets the facing
     root = clip.skeleton.joints[index]
-    columns = [
-        column
-        for column, channel in zip(clip.skeleton.channel_columns(index), root.channels)
-        if channel in ROTATION_CHANNELS
-    ]
-    return root.name, columns, root.rotation_order
+    return root.name, clip.skeleton.joint_rotation_columns(index), root.rotation_order
 
 
 def _continuous_euler(

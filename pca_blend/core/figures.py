@@ -10,17 +10,7 @@ from .blend import BlendResult, blend_rotations
 from .clip import Clip, Skeleton
 from .contacts import detect_contacts, find_feet, foot_skate
 from .errors import PcaBlendError
-
-
-def _rotation_triples(skeleton: Skeleton) -> list[tuple[str, list[int]]]:
-    """(rotation order, columns in rotation-channel space) of every joint with 3 rotation channels."""
-    triples, start = [], 0
-    for joint in skeleton.joints:
-        count = len(joint.rotation_order)
-        if count == 3:
-            triples.append((joint.rotation_order, list(range(start, start + 3))))
-        start += count
-    return triples
+from .gimbal import rotation_triples
 
 
 def mean_geodesic_deg(skeleton: Skeleton, rotations_x: np.ndarray, rotations_y: np.ndarray) -> float:
@@ -30,7 +20,7 @@ def mean_geodesic_deg(skeleton: Skeleton, rotations_x: np.ndarray, rotations_y: 
     """
     angles = [
         geodesic_angle(euler_to_matrix(rotations_x[:, columns], order), euler_to_matrix(rotations_y[:, columns], order))
-        for order, columns in _rotation_triples(skeleton)
+        for _, order, columns in rotation_triples(skeleton) if len(order) == 3
     ]
     return float(np.degrees(np.mean(angles))) if angles else 0.0
 

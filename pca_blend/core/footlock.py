@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .angles import TAU, matrix_to_euler
-from .clip import ROTATION_CHANNELS, Clip
+from .clip import Clip
 from .contacts import Foot, _runs, find_feet, leg_length
 from .errors import PcaBlendError
 from .kinematics import joint_transforms
@@ -150,7 +150,7 @@ def _rotation_columns(clip: Clip, joint: int) -> tuple[list[int], str]:
     it has fewer (the solve writes full rotations)."""
     skeleton = clip.skeleton
     spec = skeleton.joints[joint]
-    columns = [c for c, channel in zip(skeleton.channel_columns(joint), spec.channels) if channel in ROTATION_CHANNELS]
+    columns = skeleton.joint_rotation_columns(joint)
     if len(columns) != 3:
         raise PcaBlendError(
             f"joint '{spec.name}' has {len(columns)} rotation channel(s): keeping the feet planted "
