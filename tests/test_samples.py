@@ -1,8 +1,6 @@
 """The bundled sample walks: made by their generator, shaped like the paper's data, two
 clearly different styles, feet on the ground."""
 
-import sys
-
 import numpy as np
 import pytest
 
