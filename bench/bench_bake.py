@@ -44,9 +44,9 @@ import numpy as np  # noqa: E402
 
 from pca_blend.blender import channels, compat, pipeline  # noqa: E402
 from pca_blend.cli import build_parser, run  # noqa: E402
-from pca_blend.core.angles import euler_to_matrix, make_continuous, matrix_to_euler  # noqa: E402
-from pca_blend.core.bvh import write_bvh  # noqa: E402
-from pca_blend.core.clip import Clip, Joint, Skeleton  # noqa: E402
+from pca_blend.core.rotations.euler import euler_to_matrix, make_continuous, matrix_to_euler  # noqa: E402
+from pca_blend.core.io.bvh import write_bvh  # noqa: E402
+from pca_blend.core.motion.clip import Clip, Joint, Skeleton  # noqa: E402
 from pca_blend.core.progress import no_progress  # noqa: E402
 
 REQUIRED_SPEEDUP = 100.0  # at 1,000 frames the bulk bake must be at least this much faster

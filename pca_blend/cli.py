@@ -19,16 +19,16 @@ import sys
 import time
 
 from . import __version__
-from .core.atomic import check_writable
-from .core.blend import (
+from .core.io.atomic import check_writable
+from .core.method.blend import (
     ALIGN_MODES, DEFAULT_ALIGN, DEFAULT_BASE, DEFAULT_RECIPE, DEFAULT_SIGMA, BlendSettings, analyze_pair,
     choose_n_components, finish_blend, prepare_pair,
 )
 from .core.errors import PcaBlendError
 from .core.progress import StderrProgress
-from .core.recipes import PRESETS, parse_recipe
-from .core.figures import blend_figures
-from .core.report import build_report
+from .core.method.recipes import PRESETS, parse_recipe
+from .core.method.figures import blend_figures
+from .core.io.report import build_report
 
 EXIT_OK = 0
 EXIT_BAD_INPUT = 2
@@ -131,7 +131,7 @@ def run(args, progress=None) -> dict:
     import bpy  # the batch command drives Blender itself
 
     from .blender import pipeline
-    from .core.bvh import write_bvh
+    from .core.io.bvh import write_bvh
 
     progress = progress or StderrProgress()
     timings: dict[str, float] = {}
@@ -225,7 +225,7 @@ def run(args, progress=None) -> dict:
             "result_object": result_obj.name,
         })
         if args.preview:
-            from .core.preview import preview_svg
+            from .core.io.svg import preview_svg
 
             with open(staged[outputs["preview"]], "w", encoding="utf-8") as stream:
                 stream.write(preview_svg(result))

@@ -35,9 +35,9 @@ ROOT = Path(__file__).resolve().parent.parent
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from pca_blend.core.angles import axis_rotation, euler_to_matrix, matrix_to_euler  # noqa: E402
-from pca_blend.core.bvh import format_bvh, write_bvh  # noqa: E402
-from pca_blend.core.clip import Clip, Joint, Skeleton  # noqa: E402
+from pca_blend.core.rotations.euler import axis_rotation, euler_to_matrix, matrix_to_euler  # noqa: E402
+from pca_blend.core.io.bvh import format_bvh, write_bvh  # noqa: E402
+from pca_blend.core.motion.clip import Clip, Joint, Skeleton  # noqa: E402
 from pca_blend.core.errors import PcaBlendError  # noqa: E402
 
 SAMPLE_DIR = Path(__file__).resolve().parent

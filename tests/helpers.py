@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from pca_blend.core.angles import euler_to_matrix, geodesic_angle
+from pca_blend.core.rotations.euler import euler_to_matrix, geodesic_angle
 
 
 def fcurve_keys(obj) -> dict:

@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 
 from conftest import mocap_dir
-from pca_blend.core.alignment import ALIGN_MODES
-from pca_blend.core.blend import BlendSettings, blend_clips, prepare_pair
-from pca_blend.core.bvh import read_bvh
-from pca_blend.core.timing import resample
+from pca_blend.core.align.modes import ALIGN_MODES
+from pca_blend.core.method.blend import BlendSettings, blend_clips, prepare_pair
+from pca_blend.core.io.bvh import read_bvh
+from pca_blend.core.motion.timing import resample
 
 SAMPLE_A, SAMPLE_B = "sample_bvh/walk_a.bvh", "sample_bvh/walk_b.bvh"
 STRIKES = np.array([0, 60, 120, 180])  # both samples: right heel strikes (sample_bvh/README.md)
@@ -21,7 +21,7 @@ def walks():
 def at_rate(clip, factor):
     """The same motion sampled `factor` times as often (unwrapped channels resampled in time)."""
     count = (clip.frame_count - 1) * factor + 1
-    from pca_blend.core.angles import unwrap
+    from pca_blend.core.rotations.euler import unwrap
 
     motion = clip.motion.copy()
     rotations = clip.skeleton.rotation_columns()
@@ -38,7 +38,7 @@ def test_every_mode_keeps_the_base_clips_frames_frame_time_and_root_path(walks, 
 
 
 def test_the_foot_lock_only_lowers_the_base_root_by_at_most_five_percent_of_a_leg(walks):
-    from pca_blend.core.contacts import find_feet, leg_length
+    from pca_blend.core.gait.contacts import find_feet, leg_length
 
     a, b = walks
     result = blend_clips(a, b, BlendSettings(n_components=4)).clip
@@ -97,8 +97,8 @@ def test_dtw_recovers_a_smooth_time_warp(walks):
     _, b = walks
     frames = np.arange(b.frame_count, dtype=float)
     warp = frames + 12.0 * np.sin(np.pi * frames / (b.frame_count - 1))  # monotone, ends fixed
-    from pca_blend.core.alignment import sample_frames
-    from pca_blend.core.angles import unwrap
+    from pca_blend.core.align.modes import sample_frames
+    from pca_blend.core.rotations.euler import unwrap
 
     motion = b.motion.copy()
     rotations = b.skeleton.rotation_columns()
@@ -140,7 +140,7 @@ def test_both_clips_enter_the_analysis_with_one_frame_count(walks, mode):
 
 
 def test_the_clips_most_central_cycles_are_used():
-    from pca_blend.core.alignment import _central_cycles
+    from pca_blend.core.align.modes import _central_cycles
 
     np.testing.assert_array_equal(_central_cycles(np.arange(0, 301, 60), 2), [60, 120, 180])
     np.testing.assert_array_equal(_central_cycles(np.arange(0, 241, 60), 4), np.arange(0, 241, 60))

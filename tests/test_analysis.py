@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from pca_blend.core.analysis import Analysis, fit_pca
+from pca_blend.core.method.analysis import Analysis, fit_pca
 from pca_blend.core.errors import PcaBlendError
 
 CHANNELS = 12

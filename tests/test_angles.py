@@ -5,7 +5,7 @@ import itertools
 import numpy as np
 import pytest
 
-from pca_blend.core import angles
+from pca_blend.core.rotations import euler as angles
 from pca_blend.core.errors import PcaBlendError
 
 ORDERS = ["".join(p) for p in itertools.permutations("XYZ")]

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from pca_blend.core.atomic import atomic_output, check_writable, replace_atomic, write_text_atomic
+from pca_blend.core.io.atomic import atomic_output, check_writable, replace_atomic, write_text_atomic
 from pca_blend.core.errors import PcaBlendError
 
 

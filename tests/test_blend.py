@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from pca_blend.core.blend import BlendSettings, blend_clips, prepare_pair
-from pca_blend.core.clip import Clip, Joint, Skeleton
-from pca_blend.core.bvh import read_bvh
+from pca_blend.core.method.blend import BlendSettings, blend_clips, prepare_pair
+from pca_blend.core.motion.clip import Clip, Joint, Skeleton
+from pca_blend.core.io.bvh import read_bvh
 from pca_blend.core.errors import PcaBlendError
 
 ROOT_CHANNELS = ("Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation", "Yrotation")
@@ -154,7 +154,7 @@ def test_the_default_picks_n_from_sigma_ninety_percent():
 
 
 def test_a_noisy_channel_near_180_degrees_does_not_drift_by_whole_turns():
-    from pca_blend.core.angles import recentre_drifting, unwrap
+    from pca_blend.core.rotations.euler import recentre_drifting, unwrap
 
     rng = np.random.default_rng(5)
     noisy = np.pi + rng.normal(0, 1.2, (400, 1))  # flips across ±180° frame after frame

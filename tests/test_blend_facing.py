@@ -5,10 +5,10 @@ import pytest
 
 from conftest import mocap_files
 from helpers import max_rotation_difference_deg
-from pca_blend.core.angles import euler_to_matrix, matrix_to_euler
-from pca_blend.core.blend import BlendSettings, blend_clips
-from pca_blend.core.bvh import read_bvh
-from pca_blend.core.facing import heading_matrices
+from pca_blend.core.rotations.euler import euler_to_matrix, matrix_to_euler
+from pca_blend.core.method.blend import BlendSettings, blend_clips
+from pca_blend.core.io.bvh import read_bvh
+from pca_blend.core.rotations.facing import heading_matrices
 
 RECIPES = ("eq9", "eq10", "eq11", "eq12", "eq13")
 
@@ -66,7 +66,7 @@ def test_without_facing_alignment_eq9_adds_the_shared_heading_twice():
     a, b = turned(a, 40.0), turned(b, 40.0)
     literal = blend_clips(a, b, BlendSettings(recipe="eq9", n_components=0, align_facing=False)).clip
     aligned = blend_clips(a, b, BlendSettings(recipe="eq9", n_components=0)).clip
-    from pca_blend.core.facing import heading_angles
+    from pca_blend.core.rotations.facing import heading_angles
 
     def heading(clip):
         root = clip.skeleton.joints[0]

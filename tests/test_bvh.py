@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from conftest import mocap_files, sample_files
-from pca_blend.core.bvh import format_bvh, parse_bvh, read_bvh, write_bvh
-from pca_blend.core.clip import Clip, Joint, Skeleton
+from pca_blend.core.io.bvh import format_bvh, parse_bvh, read_bvh, write_bvh
+from pca_blend.core.motion.clip import Clip, Joint, Skeleton
 from pca_blend.core.errors import PcaBlendError
 
 # A root with positions, a joint with an unusual order, a joint whose name has ':' and '.'

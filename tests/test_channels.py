@@ -5,8 +5,8 @@ import pytest
 
 from conftest import mocap_files, sample_files
 from helpers import fcurve_keys
-from pca_blend.core.angles import euler_to_matrix, geodesic_angle
-from pca_blend.core.bvh import read_bvh
+from pca_blend.core.rotations.euler import euler_to_matrix, geodesic_angle
+from pca_blend.core.io.bvh import read_bvh
 
 pytestmark = pytest.mark.blender
 

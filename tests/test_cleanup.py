@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from pca_blend.core.blend import BlendSettings, blend_clips, blend_rotations, prepare_pair, analyze_pair
-from pca_blend.core.bvh import read_bvh
-from pca_blend.core.figures import blend_figures
-from pca_blend.core.recipes import parse_recipe
+from pca_blend.core.method.blend import BlendSettings, blend_clips, blend_rotations, prepare_pair, analyze_pair
+from pca_blend.core.io.bvh import read_bvh
+from pca_blend.core.method.figures import blend_figures
+from pca_blend.core.method.recipes import parse_recipe
 
 
 @pytest.fixture(scope="module")
@@ -78,7 +78,7 @@ def one_axis_knees(path):
     """The sample with knees that bend about X only: a legal layout the two-bone IK cannot write."""
     from dataclasses import replace
 
-    from pca_blend.core.clip import Skeleton
+    from pca_blend.core.motion.clip import Skeleton
 
     clip = read_bvh(path)
     joints, keep = [], []

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from conftest import ROOT
-from pca_blend.core.bvh import read_bvh
+from pca_blend.core.io.bvh import read_bvh
 
 pytestmark = pytest.mark.blender
 

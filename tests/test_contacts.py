@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from conftest import SAMPLE_DIR, mocap_files
-from pca_blend.core.bvh import read_bvh
-from pca_blend.core.clip import Clip, Joint, Skeleton
-from pca_blend.core.contacts import (
+from pca_blend.core.io.bvh import read_bvh
+from pca_blend.core.motion.clip import Clip, Joint, Skeleton
+from pca_blend.core.gait.contacts import (
     Foot,
     detect_contacts,
     find_feet,
@@ -20,7 +20,7 @@ from pca_blend.core.contacts import (
     side_and_part,
 )
 from pca_blend.core.errors import PcaBlendError
-from pca_blend.core.kinematics import end_site_positions, joint_positions
+from pca_blend.core.motion.kinematics import end_site_positions, joint_positions
 
 FRAMES_PER_CYCLE = 60  # sample_bvh/README.md
 SAMPLE_NAMES = ("walk_a", "walk_b")

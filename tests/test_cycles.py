@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from conftest import SAMPLE_DIR, mocap_files
-from pca_blend.core.bvh import read_bvh
-from pca_blend.core.clip import Clip
-from pca_blend.core.contacts import detect_contacts
-from pca_blend.core.cycles import (
+from pca_blend.core.io.bvh import read_bvh
+from pca_blend.core.motion.clip import Clip
+from pca_blend.core.gait.contacts import detect_contacts
+from pca_blend.core.gait.cycles import (
     LOOP_DEGREES,
     GaitCycles,
     find_cycles,

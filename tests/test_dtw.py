@@ -5,8 +5,8 @@ import time
 import numpy as np
 import pytest
 
-from pca_blend.core.bvh import read_bvh
-from pca_blend.core.dtw import MAX_PATH_CELLS, dtw_path, pose_features, warp_times
+from pca_blend.core.io.bvh import read_bvh
+from pca_blend.core.align.dtw import MAX_PATH_CELLS, dtw_path, pose_features, warp_times
 from pca_blend.core.errors import PcaBlendError
 
 

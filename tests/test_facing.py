@@ -4,19 +4,20 @@ import numpy as np
 import pytest
 
 from conftest import mocap_files
-from pca_blend.core import facing
-from pca_blend.core.angles import (
+from pca_blend.core.method import heading
+from pca_blend.core.rotations import facing
+from pca_blend.core.rotations.euler import (
     axis_rotation,
     euler_to_matrix,
     geodesic_angle,
     make_continuous,
     matrix_to_euler,
 )
-from pca_blend.core.bvh import read_bvh
-from pca_blend.core.clip import Clip, Joint, Skeleton
+from pca_blend.core.io.bvh import read_bvh
+from pca_blend.core.motion.clip import Clip, Joint, Skeleton
 from pca_blend.core.errors import PcaBlendError
-from pca_blend.core.gimbal import twin_triples
-from pca_blend.core.kinematics import joint_positions
+from pca_blend.core.rotations.continuity import twin_triples
+from pca_blend.core.motion.kinematics import joint_positions
 
 ROOT_CHANNELS = ("Xposition", "Yposition", "Zposition", "Zrotation", "Yrotation", "Xrotation")
 ROOT_ROTATION = slice(3, 6)  # the root's rotation columns in the motion, order ZYX
@@ -138,14 +139,14 @@ def test_a_pure_yaw_root_has_the_identity_as_rest():
     yaw = np.radians(np.linspace(-20.0, 180.0, clip.frame_count))
     motion = clip.motion.copy()
     motion[:, ROOT_ROTATION] = matrix_to_euler(facing.heading_matrices(yaw), "ZYX")
-    rest_clip, headings = facing.remove_heading(clip.with_motion(motion))
+    rest_clip, headings = heading.remove_heading(clip.with_motion(motion))
     assert np.abs(rest_clip.motion[:, ROOT_ROTATION]).max() < 1e-12
     assert np.allclose(headings, yaw, atol=1e-12)
 
 
 def test_remove_heading_changes_only_the_root_rotation_channels():
     clip = turning_clip()
-    rest_clip, _ = facing.remove_heading(clip)
+    rest_clip, _ = heading.remove_heading(clip)
     others = np.ones(clip.skeleton.channel_count, dtype=bool)
     others[ROOT_ROTATION] = False
     assert np.array_equal(rest_clip.motion[:, others], clip.motion[:, others])
@@ -154,7 +155,7 @@ def test_remove_heading_changes_only_the_root_rotation_channels():
 
 def test_the_rest_channels_are_continuous_and_the_rest_of_the_turn():
     clip = turning_clip()
-    rest_clip, headings = facing.remove_heading(clip)
+    rest_clip, headings = heading.remove_heading(clip)
     rest = rest_clip.motion[:, ROOT_ROTATION]
     # The sway is at most a few tenths of a radian and 150 frames sample it finely.
     assert np.abs(rest).max() < 1.0 and np.abs(np.diff(rest, axis=0)).max() < 0.1
@@ -164,7 +165,7 @@ def test_the_rest_channels_are_continuous_and_the_rest_of_the_turn():
 
 def test_apply_heading_undoes_remove_heading():
     clip = turning_clip()
-    rebuilt = facing.apply_heading(*facing.remove_heading(clip))
+    rebuilt = heading.apply_heading(*heading.remove_heading(clip))
     assert np.abs(root_rotations(rebuilt) - root_rotations(clip)).max() < 1e-12
     others = np.ones(clip.skeleton.channel_count, dtype=bool)
     others[ROOT_ROTATION] = False
@@ -179,15 +180,15 @@ def test_apply_heading_with_a_reference_gives_back_the_original_channel_values()
     motion[:, ROOT_ROTATION] = make_continuous(twin_triples(motion[:, ROOT_ROTATION]), "ZYX")
     clip = clip.with_motion(motion)
     assert np.abs(motion[:, 4]).min() > np.pi / 2
-    rebuilt = facing.apply_heading(*facing.remove_heading(clip), reference=motion[:, ROOT_ROTATION])
+    rebuilt = heading.apply_heading(*heading.remove_heading(clip), reference=motion[:, ROOT_ROTATION])
     assert np.abs(rebuilt.motion - clip.motion).max() < 1e-9
 
 
 def test_turning_a_clip_about_the_vertical_keeps_its_rest_and_adds_the_turn():
     clip = turning_clip()
-    turned = facing.apply_heading(clip, np.full(clip.frame_count, np.pi / 2))
-    rest_clip, headings = facing.remove_heading(clip)
-    turned_rest, turned_headings = facing.remove_heading(turned)
+    turned = heading.apply_heading(clip, np.full(clip.frame_count, np.pi / 2))
+    rest_clip, headings = heading.remove_heading(clip)
+    turned_rest, turned_headings = heading.remove_heading(turned)
     change = geodesic_angle(root_rotations(rest_clip), root_rotations(turned_rest))
     assert change.max() < 1e-9
     assert np.abs(turned_headings - headings - np.pi / 2).max() < 1e-9
@@ -195,21 +196,21 @@ def test_turning_a_clip_about_the_vertical_keeps_its_rest_and_adds_the_turn():
 
 def test_a_root_without_rotation_channels_has_zero_headings_and_is_unchanged():
     clip = turning_clip(root_channels=("Xposition", "Yposition", "Zposition"))
-    rest_clip, headings = facing.remove_heading(clip)
+    rest_clip, headings = heading.remove_heading(clip)
     assert rest_clip is clip and np.array_equal(headings, np.zeros(clip.frame_count))
-    assert facing.apply_heading(clip, headings) is clip
+    assert heading.apply_heading(clip, headings) is clip
 
 
 def test_a_root_without_rotation_channels_cannot_take_a_turn():
     clip = turning_clip(root_channels=("Xposition", "Yposition", "Zposition"))
     with pytest.raises(PcaBlendError, match="Hips"):
-        facing.apply_heading(clip, np.full(clip.frame_count, 0.5))
+        heading.apply_heading(clip, np.full(clip.frame_count, 0.5))
 
 
 def test_apply_heading_needs_one_heading_per_frame():
     clip = turning_clip()
     with pytest.raises(PcaBlendError, match="one per frame"):
-        facing.apply_heading(clip, np.zeros(clip.frame_count - 1))
+        heading.apply_heading(clip, np.zeros(clip.frame_count - 1))
 
 
 # --- real clips -------------------------------------------------------------------------
@@ -220,8 +221,8 @@ def test_apply_heading_needs_one_heading_per_frame():
 def test_heading_round_trip_on_real_clips(path, mocap):
     clip = read_bvh(path)
     columns, order, rotations = real_root_rotations(clip)
-    rest_clip, headings = facing.remove_heading(clip)
-    rebuilt = facing.apply_heading(rest_clip, headings)
+    rest_clip, headings = heading.remove_heading(clip)
+    rebuilt = heading.apply_heading(rest_clip, headings)
     assert np.abs(euler_to_matrix(rebuilt.motion[:, columns], order) - rotations).max() < 1e-12
 
 
@@ -230,9 +231,9 @@ def test_heading_round_trip_on_real_clips(path, mocap):
 def test_turning_a_real_clip_keeps_its_rest_and_adds_the_turn(path, mocap):
     clip = read_bvh(path)
     columns, order, _ = real_root_rotations(clip)
-    turned = facing.apply_heading(clip, np.full(clip.frame_count, np.pi / 2))
-    rest_clip, headings = facing.remove_heading(clip)
-    turned_rest, turned_headings = facing.remove_heading(turned)
+    turned = heading.apply_heading(clip, np.full(clip.frame_count, np.pi / 2))
+    rest_clip, headings = heading.remove_heading(clip)
+    turned_rest, turned_headings = heading.remove_heading(turned)
     change = geodesic_angle(
         euler_to_matrix(rest_clip.motion[:, columns], order),
         euler_to_matrix(turned_rest.motion[:, columns], order),
@@ -246,7 +247,7 @@ def test_turning_a_real_clip_keeps_its_rest_and_adds_the_turn(path, mocap):
 @pytest.mark.mocap
 def test_131_01_heading_follows_the_line_through_the_hips(mocap):
     clip = read_bvh(mocap / "131_01.bvh")
-    _, headings = facing.remove_heading(clip)
+    _, headings = heading.remove_heading(clip)
     positions = joint_positions(clip)
     names = clip.skeleton.joint_names
     left = positions[:, names.index("LeftHip")] - positions[:, names.index("RightHip")]
@@ -260,7 +261,7 @@ def test_131_01_heading_follows_the_line_through_the_hips(mocap):
 @pytest.mark.mocap
 def test_131_01_turns_further_than_its_yrotation_channel_can_show(mocap):
     clip = read_bvh(mocap / "131_01.bvh")
-    _, headings = facing.remove_heading(clip)
+    _, headings = heading.remove_heading(clip)
     # The ZYX root's Yrotation is the middle angle, held within +-90 degrees by the principal
     # solution; the hips turn past that, and Z and X swing by nearly 180 degrees to make up.
     yrotation = clip.motion[:, clip.skeleton.channel_labels().index("Hips.Yrotation")]
@@ -272,5 +273,5 @@ def test_131_01_turns_further_than_its_yrotation_channel_can_show(mocap):
 def test_the_rest_of_a_real_walking_root_is_far_from_gimbal_lock(path, mocap):
     clip = read_bvh(path)
     columns, _, _ = real_root_rotations(clip)
-    rest_clip, _ = facing.remove_heading(clip)
+    rest_clip, _ = heading.remove_heading(clip)
     assert np.degrees(np.abs(rest_clip.motion[:, columns[1]])).max() < 45.0

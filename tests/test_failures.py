@@ -363,7 +363,7 @@ def test_export_over_an_existing_file_without_overwrite_fails_and_keeps_it(baked
 
 def test_an_export_that_fails_while_writing_keeps_the_old_file_and_leaves_no_temporary(baked, tmp_path,
                                                                                     monkeypatch, bpy_module):
-    from pca_blend.core import atomic
+    from pca_blend.core.io import atomic
 
     path = tmp_path / "out.bvh"
     path.write_text("mine")

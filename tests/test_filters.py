@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from pca_blend.core.errors import PcaBlendError
-from pca_blend.core.filters import butterworth_sections, lowpass, mean_jerk
+from pca_blend.core.cleanup.filters import butterworth_sections, lowpass, mean_jerk
 
 
 def times(frame_rate: float, seconds: float) -> np.ndarray:

@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 
 from conftest import SAMPLE_DIR, mocap_dir
-from pca_blend.core.angles import geodesic_angle
-from pca_blend.core.blend import BlendSettings, blend_clips
-from pca_blend.core.bvh import read_bvh
-from pca_blend.core.contacts import detect_contacts, find_feet, foot_skate, leg_length
+from pca_blend.core.rotations.euler import geodesic_angle
+from pca_blend.core.method.blend import BlendSettings, blend_clips
+from pca_blend.core.io.bvh import read_bvh
+from pca_blend.core.gait.contacts import detect_contacts, find_feet, foot_skate, leg_length
 from pca_blend.core.errors import PcaBlendError
-from pca_blend.core.footlock import SOFT_REACH, default_ease_frames, lock_feet
-from pca_blend.core.kinematics import joint_transforms
+from pca_blend.core.cleanup.footlock import SOFT_REACH, default_ease_frames, lock_feet
+from pca_blend.core.motion.kinematics import joint_transforms
 
 REAL_PAIRS = {
     "131": ("131_01.bvh", "131_02.bvh"),

@@ -27,9 +27,9 @@ import numpy as np
 import pytest
 
 from conftest import ROOT, SAMPLE_DIR, mocap_dir
-from pca_blend.core.blend import blend_clips
-from pca_blend.core.bvh import MAX_MAGNITUDE, format_bvh, parse_bvh, read_bvh
-from pca_blend.core.clip import MAX_FRAME_TIME, MIN_FRAME_TIME
+from pca_blend.core.method.blend import blend_clips
+from pca_blend.core.io.bvh import MAX_MAGNITUDE, format_bvh, parse_bvh, read_bvh
+from pca_blend.core.motion.clip import MAX_FRAME_TIME, MIN_FRAME_TIME
 from pca_blend.core.errors import PcaBlendError
 
 # Short real clips on one skeleton (README of the mocap set), so each can be the other's partner.

@@ -5,11 +5,11 @@ import itertools
 import numpy as np
 import pytest
 
-from pca_blend.core.angles import TAU, euler_to_matrix, matrix_to_euler, unwrap
-from pca_blend.core.bvh import read_bvh
-from pca_blend.core.clip import Joint, Skeleton
+from pca_blend.core.rotations.euler import TAU, euler_to_matrix, matrix_to_euler, unwrap
+from pca_blend.core.io.bvh import read_bvh
+from pca_blend.core.motion.clip import Joint, Skeleton
 from pca_blend.core.errors import PcaBlendError
-from pca_blend.core.gimbal import EulerRepair, rotation_triples, stabilise_pair, twin_triples
+from pca_blend.core.rotations.continuity import EulerRepair, stabilise_pair, twin_triples
 
 ORDERS = ["".join(p) for p in itertools.permutations("XYZ")]
 ROOT_CHANNELS = ("Xposition", "Yposition", "Zposition", "Zrotation", "Yrotation", "Xrotation")
@@ -59,7 +59,7 @@ def test_rotation_triples_index_the_rotation_columns_joint_by_joint():
             Joint("Hinge", 2, np.zeros(3), ("Xrotation",)),
         )
     )
-    triples = rotation_triples(skeleton)
+    triples = skeleton.rotation_triples()
     assert triples == [("Hips", "ZYX", [0, 1, 2]), ("Spine", "ZXY", [3, 4, 5]), ("Hinge", "X", [6])]
     labels = [skeleton.channel_labels()[i] for i in skeleton.rotation_columns()]
     for name, order, columns in triples:
@@ -167,7 +167,7 @@ def test_a_triple_outside_the_columns_is_refused_naming_the_joint():
 @pytest.mark.parametrize("names", REAL_PAIRS, ids=lambda names: "+".join(names))
 def test_real_pairs_keep_every_rotation_and_never_take_a_longer_step(names, mocap):
     clip_a, clip_b = (read_bvh(mocap / name) for name in names)
-    triples = rotation_triples(clip_a.skeleton)
+    triples = clip_a.skeleton.rotation_triples()
     a_new, b_new, repair = stabilise_pair(clip_a.rotations, clip_b.rotations, triples)
     print(f"{names}: repaired {repair.frames}")
     for name, order, columns in triples:

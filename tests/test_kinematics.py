@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from pca_blend.core.angles import euler_to_matrix
-from pca_blend.core.bvh import read_bvh
-from pca_blend.core.clip import Clip, Joint, Skeleton
-from pca_blend.core.kinematics import end_site_positions, joint_positions, joint_transforms
+from pca_blend.core.rotations.euler import euler_to_matrix
+from pca_blend.core.io.bvh import read_bvh
+from pca_blend.core.motion.clip import Clip, Joint, Skeleton
+from pca_blend.core.motion.kinematics import end_site_positions, joint_positions, joint_transforms
 
 ROOT_CHANNELS = ("Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation", "Yrotation")
 ROTATIONS = ("Zrotation", "Xrotation", "Yrotation")

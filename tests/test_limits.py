@@ -6,11 +6,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pca_blend.core.blend import analyze_pair, prepare_pair
-from pca_blend.core.bvh import read_bvh
+from pca_blend.core.method.blend import analyze_pair, prepare_pair
+from pca_blend.core.io.bvh import read_bvh
 from pca_blend.core.errors import PcaBlendError
-from pca_blend.core.limits import clamp_to_inputs, input_ranges
-from pca_blend.core.recipes import evaluate_recipe, parse_recipe
+from pca_blend.core.cleanup.limits import clamp_to_inputs, input_ranges
+from pca_blend.core.method.recipes import evaluate_recipe, parse_recipe
 
 A = np.array([[0.0, 1.0], [0.2, 1.5], [-0.1, 1.2]])
 B = np.array([[0.3, 0.9], [0.1, 1.1]])

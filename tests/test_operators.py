@@ -5,9 +5,9 @@ import types
 import numpy as np
 import pytest
 
-from pca_blend.core.blend import BlendSettings, blend_clips
+from pca_blend.core.method.blend import BlendSettings, blend_clips
 from helpers import fcurve_keys, max_rotation_difference_deg
-from pca_blend.core.bvh import read_bvh
+from pca_blend.core.io.bvh import read_bvh
 
 properties = pytest.importorskip("pca_blend.blender.properties")
 

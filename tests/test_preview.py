@@ -9,11 +9,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pca_blend.core.angles import axis_rotation, euler_to_matrix, matrix_to_euler
-from pca_blend.core.blend import BlendSettings, blend_clips
-from pca_blend.core.bvh import read_bvh
+from pca_blend.core.rotations.euler import axis_rotation, euler_to_matrix, matrix_to_euler
+from pca_blend.core.method.blend import BlendSettings, blend_clips
+from pca_blend.core.io.bvh import read_bvh
 from pca_blend.core.errors import PcaBlendError
-from pca_blend.core.preview import (
+from pca_blend.core.io.svg import (
     COLOR_A, COLOR_B, COLOR_RESULT, FIGURES_PER_ROW, MAX_FIGURES, preview_frames, preview_svg, side_view,
     sigma_range, travel_direction, write_preview,
 )
@@ -98,8 +98,8 @@ def test_preview_is_the_same_text_every_time(walks, result):
 def test_docs_preview_is_the_samples_preview_with_default_settings(result):
     assert DOCS_PREVIEW.is_file(), f"{DOCS_PREVIEW} is missing"
     assert DOCS_PREVIEW.read_text(encoding="utf-8") == preview_svg(result), (
-        "docs/preview.svg is out of date; write it again with: python -c \"from pca_blend.core.bvh import "
-        "read_bvh; from pca_blend.core.blend import blend_clips; from pca_blend.core.preview import "
+        "docs/preview.svg is out of date; write it again with: python -c \"from pca_blend.core.io.bvh import "
+        "read_bvh; from pca_blend.core.method.blend import blend_clips; from pca_blend.core.io.svg import "
         "write_preview; write_preview(blend_clips(read_bvh('sample_bvh/walk_a.bvh'), "
         "read_bvh('sample_bvh/walk_b.bvh')), 'docs/preview.svg', force=True)\""
     )

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from conftest import mocap_dir
-from pca_blend.core.blend import BlendSettings, blend_clips
-from pca_blend.core.bvh import read_bvh
-from pca_blend.core.figures import blend_figures
+from pca_blend.core.method.blend import BlendSettings, blend_clips
+from pca_blend.core.io.bvh import read_bvh
+from pca_blend.core.method.figures import blend_figures
 
 PAIRS = (("131_01.bvh", "131_02.bvh"), ("142_05_EDIT_LOOP.bvh", "142_08_EDIT_LOOP.bvh"),
          ("137_33_EDIT_LOOP.bvh", "137_38_EDIT_LOOP.bvh"))

@@ -6,10 +6,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pca_blend.core import recipes
-from pca_blend.core.analysis import Analysis, fit_pca
+from pca_blend.core.method import recipes
+from pca_blend.core.method.analysis import Analysis, fit_pca
 from pca_blend.core.errors import PcaBlendError
-from pca_blend.core.recipes import (
+from pca_blend.core.method.recipes import (
     PRESET_DESCRIPTIONS,
     PRESETS,
     TERMS,

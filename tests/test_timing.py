@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from pca_blend.core.clip import Clip, Joint, Skeleton
+from pca_blend.core.motion.clip import Clip, Joint, Skeleton
 from pca_blend.core.errors import PcaBlendError
-from pca_blend.core.timing import resample, resample_clip, resampled_frame_time
+from pca_blend.core.motion.timing import resample, resample_clip, resampled_frame_time
 
 
 def make_clip(frame_count: int, frame_time: float = 1 / 120) -> Clip:

@@ -16,10 +16,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from pca_blend.core.blend import analyze_pair, choose_n_components, finish_blend, prepare_pair  # noqa: E402
-from pca_blend.core.bvh import read_bvh  # noqa: E402
-from pca_blend.core.figures import blend_figures, mean_geodesic_deg  # noqa: E402
-from pca_blend.core.recipes import parse_recipe  # noqa: E402
+from pca_blend.core.method.blend import analyze_pair, choose_n_components, finish_blend, prepare_pair  # noqa: E402
+from pca_blend.core.io.bvh import read_bvh  # noqa: E402
+from pca_blend.core.method.figures import blend_figures, mean_geodesic_deg  # noqa: E402
+from pca_blend.core.method.recipes import parse_recipe  # noqa: E402
 
 PAIRS = (
     ("131_01.bvh", "131_02.bvh"),
@@ -98,8 +98,8 @@ def cleanup_table(folder: Path, mode: str) -> list[str]:
              "root drop, max (% leg) | to A / B cleaned (°) | mean jerk, --smooth 6 (rad/s³) | "
              "eq9 values held by --clamp 5 |",
              "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
-    from pca_blend.core.blend import BlendSettings
-    from pca_blend.core.contacts import find_feet, leg_length
+    from pca_blend.core.method.blend import BlendSettings
+    from pca_blend.core.gait.contacts import find_feet, leg_length
 
     for name_a, name_b in PAIRS:
         a, b = read_bvh(folder / name_a), read_bvh(folder / name_b)
@@ -134,7 +134,7 @@ def main(argv: list[str]) -> int:
         return 2
     print("## Alignment modes\n")
     print("\n".join(alignment_table(folder)))
-    from pca_blend.core.blend import DEFAULT_ALIGN
+    from pca_blend.core.method.blend import DEFAULT_ALIGN
 
     print(f"\n## Recipes under the default alignment ({DEFAULT_ALIGN})\n")
     print("\n".join(recipe_table(folder, DEFAULT_ALIGN)))

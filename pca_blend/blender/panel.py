@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import bpy
 
-from ..core import analysis
-from ..core.recipes import PRESETS
+from ..core.method import analysis
+from ..core.method.recipes import PRESETS
 from . import properties
 from .properties import CUSTOM_RECIPE
 

@@ -13,10 +13,10 @@ from typing import Iterator
 
 import bpy
 
-from ..core.bvh import format_bvh, read_bvh, write_bvh
-from ..core.clip import Clip, check_frame_time
+from ..core.io.bvh import format_bvh, read_bvh, write_bvh
+from ..core.motion.clip import Clip, check_frame_time
 from ..core.errors import PcaBlendError
-from ..core.skeletons import check_same_layout
+from ..core.motion.skeletons import check_same_layout
 from . import channels
 
 MAX_NAME_BYTES = 63  # Blender truncates longer data-block and bone names

@@ -5,9 +5,9 @@ from bpy.props import (
     BoolProperty, CollectionProperty, EnumProperty, FloatProperty, IntProperty, PointerProperty, StringProperty,
 )
 
-from ..core import analysis
-from ..core.blend import DEFAULT_ALIGN
-from ..core.recipes import PRESETS, PRESET_DESCRIPTIONS
+from ..core.method import analysis
+from ..core.method.blend import DEFAULT_ALIGN
+from ..core.method.recipes import PRESETS, PRESET_DESCRIPTIONS
 
 CUSTOM_RECIPE = "CUSTOM"
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import bpy
 
-from ..core.blend import BlendResult, BlendSettings, blend_clips
+from ..core.method.blend import BlendResult, BlendSettings, blend_clips
 from ..core.errors import PcaBlendError
 from . import pipeline, properties
 
@@ -35,7 +35,7 @@ def store_analysis(settings, analysis) -> None:
 
 def analyze_scene(settings, progress=None):
     """Extract both sources' actions, pair them and fit the PCA; the eigenvalues are kept."""
-    from ..core.blend import analyze_pair, prepare_pair
+    from ..core.method.blend import analyze_pair, prepare_pair
 
     progress = progress or (lambda fraction, text: None)
     progress(0.1, "extract")

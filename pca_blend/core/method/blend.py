@@ -8,20 +8,17 @@ from __future__ import annotations
 
 import operator
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .alignment import ALIGN_MODES, Alignment, align as align_frames
-from .analysis import Analysis, fit_pca
-from .angles import recentre_drifting, unwrap
-from .clip import Clip, check_frame_time
-from .errors import PcaBlendError
-from .recipes import Recipe, evaluate_recipe, parse_recipe
-from .skeletons import check_same_layout, rotation_columns_matching
-
-if TYPE_CHECKING:
-    from .cleanup import Cleanup
+from ..align.modes import ALIGN_MODES, Alignment, align as align_frames
+from ..method.analysis import Analysis, fit_pca
+from ..rotations.euler import recentre_drifting, unwrap
+from ..motion.clip import Clip, check_frame_time
+from ..errors import PcaBlendError
+from ..method.recipes import Recipe, evaluate_recipe, parse_recipe
+from ..motion.skeletons import check_same_layout, rotation_columns_matching
+from ..cleanup.steps import Cleanup, CleanupSettings, clean_up
 
 BASES = ("a", "b")
 DEFAULT_RECIPE = "eq11"
@@ -44,6 +41,10 @@ class BlendSettings:
     foot_lock: bool = True  # keep the base clip's planted feet planted (two-bone IK)
     smooth_hz: float | None = None  # zero-phase low-pass of the result's rotations, cut-off in Hz
     clamp_deg: float | None = None  # hold each rotation channel within the inputs' range plus this
+
+    @property
+    def cleanup(self) -> CleanupSettings:
+        return CleanupSettings(self.foot_lock, self.smooth_hz, self.clamp_deg)
 
 
 @dataclass(frozen=True)
@@ -95,7 +96,7 @@ class BlendResult:
     n_components: int
     sigma: float  # σ(n) reached by the chosen n
     raw_clip: Clip | None = None  # the blend before clean-up (None: no clean-up was asked for)
-    cleanup: "Cleanup | None" = None
+    cleanup: Cleanup | None = None
 
     @property
     def name(self) -> str:
@@ -138,7 +139,7 @@ def prepare_pair(
     base_heading = None
     work_a, work_b = clip_a, clip_b
     if align_facing:
-        from .facing import remove_heading
+        from .heading import remove_heading
 
         # Frame by frame, before any resampling: blend the turn-free rest, so that (eq9 above
         # all) the heading both clips share is not added twice.
@@ -160,9 +161,9 @@ def prepare_pair(
 
 def _stabilise(clip_a: Clip, a: np.ndarray, b: np.ndarray):
     """Euler triples kept continuous near gimbal lock, and B on A's branch (METHOD.md)."""
-    from .gimbal import rotation_triples, stabilise_pair
+    from ..rotations.continuity import stabilise_pair
 
-    a, b, repair = stabilise_pair(a, b, rotation_triples(clip_a.skeleton))
+    a, b, repair = stabilise_pair(a, b, clip_a.skeleton.rotation_triples())
     return a, b, tuple(repair.labels)
 
 
@@ -196,7 +197,7 @@ def result_clip(pair: PreparedPair, rotations: np.ndarray, name: str) -> Clip:
     motion[:, columns] = rotations
     clip = base_clip.with_motion(motion, name=name, source="")
     if pair.base_heading is not None:
-        from .facing import apply_heading
+        from .heading import apply_heading
 
         # The base's own root values as reference, so the result stays on the file's Euler branch.
         root = next(i for i, joint in enumerate(base_clip.skeleton.joints) if joint.parent == -1)
@@ -230,11 +231,10 @@ def blend_clips(clip_a: Clip, clip_b: Clip, settings: BlendSettings = BlendSetti
 def finish_blend(pair: PreparedPair, analysis: Analysis, recipe: Recipe, n_components: int,
                  settings: BlendSettings = BlendSettings()) -> BlendResult:
     """Blend an analysed pair and clean the result up (joint limits, smoothing, planted feet)."""
-    from .cleanup import clean_up
-
     name = result_name(pair.clip_a, pair.clip_b, recipe, n_components)
     rotations = blend_rotations(pair, analysis, recipe, n_components)
     raw = result_clip(pair, rotations, name)
-    cleanup = clean_up(pair, rotations, raw, settings)
+    cleanup = clean_up(rotations, raw, lambda cleaned: result_clip(pair, cleaned, name), (pair.a_all, pair.b_all),
+                       pair.base_clip, settings.cleanup)
     return BlendResult(cleanup.clip, pair, analysis, recipe, n_components, float(analysis.sigma_at(n_components)),
                        raw, cleanup)

@@ -14,9 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .clip import Clip, Skeleton
-from .errors import PcaBlendError
-from .kinematics import joint_transforms
+from ..motion.clip import Clip, Skeleton
+from ..errors import PcaBlendError
+from ..motion.kinematics import joint_transforms
 
 SIDES = ("left", "right")
 

@@ -6,7 +6,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .errors import PcaBlendError
+from ..errors import PcaBlendError
 
 POSITION_CHANNELS = ("Xposition", "Yposition", "Zposition")
 ROTATION_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")
@@ -66,6 +66,20 @@ class Skeleton:
         joint = self.joints[joint_index]
         return [c for c, channel in zip(self.channel_columns(joint_index), joint.channels)
                 if channel in ROTATION_CHANNELS]
+
+    def rotation_triples(self) -> list[tuple[str, str, list[int]]]:
+        """Per joint with rotation channels: its name, rotation order (file order) and its
+        columns among ``rotation_columns()`` (the column space of ``Clip.rotations``)."""
+        triples = []
+        start = 0
+        # rotation_columns() lists rotation channels in channel order, so a joint's own
+        # rotation channels are consecutive there, in its file order.
+        for joint in self.joints:
+            count = len(joint.rotation_order)
+            if count:
+                triples.append((joint.name, joint.rotation_order, list(range(start, start + count))))
+            start += count
+        return triples
 
     def rotation_columns(self) -> np.ndarray:
         """Motion columns holding rotation channels (the analysis uses only these)."""

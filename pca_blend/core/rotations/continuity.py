@@ -15,9 +15,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .angles import TAU, align_branch, make_continuous, unwrap
-from .clip import Skeleton
-from .errors import PcaBlendError
+from ..rotations.euler import TAU, align_branch, make_continuous, unwrap
+from ..errors import PcaBlendError
 
 # (joint name, rotation order in file order, indices into the rotation-column space)
 RotationTriple = tuple[str, str, list[int]]
@@ -32,21 +31,6 @@ class EulerRepair:
 
     def __bool__(self) -> bool:
         return bool(self.frames)
-
-
-def rotation_triples(skeleton: Skeleton) -> list[RotationTriple]:
-    """Per joint with rotation channels: its name, rotation order and its columns among
-    ``skeleton.rotation_columns()`` (the column space of ``Clip.rotations``)."""
-    triples = []
-    start = 0
-    # rotation_columns() lists rotation channels in channel order, so a joint's own rotation
-    # channels are consecutive there, in its file order.
-    for joint in skeleton.joints:
-        count = len(joint.rotation_order)
-        if count:
-            triples.append((joint.name, joint.rotation_order, list(range(start, start + count))))
-        start += count
-    return triples
 
 
 def twin_triples(angles: np.ndarray) -> np.ndarray:
@@ -107,7 +91,7 @@ def stabilise_pair(
     """Both clips' rotations (F_a, K) and (F_b, K), radians, columns lined up, made continuous
     along time and put on one branch, with every frame's rotation unchanged.
 
-    ``triples`` is `rotation_triples` of the skeleton. For a joint with three rotation
+    ``triples`` is `Skeleton.rotation_triples()`. For a joint with three rotation
     channels each clip takes, frame by frame, its own triple or the twin, whichever continues
     the frame before (`make_continuous`); then B as a whole takes its own triples or the twins,
     and whole turns, whichever brings its mean triple nearest A's (A is the reference). Other

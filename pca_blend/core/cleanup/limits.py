@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import PcaBlendError
+from ..errors import PcaBlendError
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,7 @@ from functools import cached_property
 
 import numpy as np
 
-from .errors import PcaBlendError
+from ..errors import PcaBlendError
 
 # Step 4: eigenvalues below this fraction of the largest count as 0 (constant channels, rounding).
 ZERO_EIGENVALUE_RATIO = 1e-12

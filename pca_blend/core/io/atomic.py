@@ -13,7 +13,7 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
-from .errors import PcaBlendError
+from ..errors import PcaBlendError
 
 StrPath = str | os.PathLike
 

@@ -7,16 +7,22 @@ where the base clip's contacts say they stand.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .clip import Clip
-from .errors import PcaBlendError
+from ..errors import PcaBlendError
+from ..motion.clip import Clip
 
-if TYPE_CHECKING:
-    from .blend import BlendSettings, PreparedPair
+
+@dataclass(frozen=True)
+class CleanupSettings:
+    """Which clean-up steps to run, and how strongly."""
+
+    foot_lock: bool = True  # keep the base clip's planted feet planted (two-bone IK)
+    smooth_hz: float | None = None  # zero-phase low-pass of the result's rotations, cut-off in Hz
+    clamp_deg: float | None = None  # hold each rotation channel within the inputs' range plus this
 
 
 @dataclass(frozen=True)
@@ -34,35 +40,39 @@ class Cleanup:
     notes: tuple[str, ...] = field(default=())
 
 
-def clean_up(pair: PreparedPair, rotations: np.ndarray, raw: Clip, settings: BlendSettings) -> Cleanup:
-    """Apply the clean-up that `settings` ask for to the blend (`rotations` made `raw`)."""
-    from .blend import result_clip
+def clean_up(rotations: np.ndarray, raw: Clip, rebuild: Callable[[np.ndarray], Clip],
+             input_ranges: tuple[np.ndarray, np.ndarray], base_clip: Clip, settings: CleanupSettings) -> Cleanup:
+    """Apply the clean-up that `settings` ask for to the blend (`rotations` made `raw`).
 
+    ``rebuild`` turns cleaned rotations back into a clip as `raw` was made; ``input_ranges``
+    are all of A's and B's rotations as analysed, whose range the joint limits keep to;
+    ``base_clip`` says where the feet stand.
+    """
     clamp_held = jerk_before = jerk_after = None
     cleaned = rotations
     if settings.clamp_deg is not None:
         from .limits import clamp_to_inputs
 
-        clamped = clamp_to_inputs(cleaned, pair.a_all, pair.b_all, settings.clamp_deg)
+        clamped = clamp_to_inputs(cleaned, *input_ranges, settings.clamp_deg)
         cleaned, clamp_held = clamped.values, int(clamped.held)
-    frame_time = pair.base_clip.frame_time
+    frame_time = base_clip.frame_time
     if settings.smooth_hz is not None:
         from .filters import lowpass, mean_jerk
 
         jerk_before = mean_jerk(cleaned, frame_time)
         cleaned = lowpass(cleaned, frame_time, settings.smooth_hz)
         jerk_after = mean_jerk(cleaned, frame_time)
-    clip = raw if cleaned is rotations else result_clip(pair, cleaned, raw.name)
+    clip = raw if cleaned is rotations else rebuild(cleaned)
 
     lock = contacts = None
     notes = []
     if settings.foot_lock:
-        from .contacts import detect_contacts, find_feet
+        from ..gait.contacts import detect_contacts, find_feet
         from .footlock import lock_feet
 
         try:
-            feet = find_feet(pair.base_clip.skeleton)
-            contacts = detect_contacts(pair.base_clip, feet)
+            feet = find_feet(base_clip.skeleton)
+            contacts = detect_contacts(base_clip, feet)
             lock = lock_feet(clip, contacts, feet)
         except PcaBlendError as error:  # no two feet, or legs the IK cannot turn: leave them
             notes.append(f"feet not locked: {error}")

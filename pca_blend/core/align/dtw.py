@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from .errors import PcaBlendError
+from ..errors import PcaBlendError
 
 # Largest slope bound accepted: step codes are stored as int8 (2 s - 1 codes), and slopes
 # beyond this are no constraint at all for motion.

@@ -28,7 +28,7 @@ import math
 
 import numpy as np
 
-from .errors import PcaBlendError
+from ..errors import PcaBlendError
 
 DEFAULT_ORDER = 2
 MAX_ORDER = 8

@@ -18,9 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .atomic import write_text_atomic
-from .clip import POSITION_CHANNELS, ROTATION_CHANNELS, Clip, Joint, Skeleton
-from .errors import PcaBlendError
+from ..io.atomic import write_text_atomic
+from ..motion.clip import POSITION_CHANNELS, ROTATION_CHANNELS, Clip, Joint, Skeleton
+from ..errors import PcaBlendError
 
 # Canonical spelling of every channel name, keyed by its lower-case form.
 _CHANNEL_NAMES = {name.lower(): name for name in POSITION_CHANNELS + ROTATION_CHANNELS}

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .angles import axis_rotation
-from .clip import POSITION_CHANNELS, ROTATION_CHANNELS, Clip
+from ..rotations.euler import axis_rotation
+from ..motion.clip import POSITION_CHANNELS, ROTATION_CHANNELS, Clip
 
 
 def joint_transforms(clip: Clip) -> tuple[np.ndarray, np.ndarray]:

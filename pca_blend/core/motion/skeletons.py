@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .clip import Clip
-from .errors import PcaBlendError
+from ..motion.clip import Clip
+from ..errors import PcaBlendError
 
 MAX_DIFFERENCES_SHOWN = 3
 

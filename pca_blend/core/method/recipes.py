@@ -26,8 +26,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .analysis import Analysis
-from .errors import PcaBlendError
+from ..method.analysis import Analysis
+from ..errors import PcaBlendError
 
 # Term names in canonical order. X.top is eq. (3) of clip X, X.rest eq. (4), mean is mu.
 TERMS = ("A", "A.top", "A.rest", "B", "B.top", "B.rest", "mean")

@@ -21,14 +21,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .alignment import sample_frames
-from .angles import axis_rotation
-from .atomic import StrPath, write_text_atomic
-from .blend import BlendResult
-from .clip import Clip
-from .errors import PcaBlendError
-from .facing import heading_angles
-from .kinematics import joint_transforms
+from ..align.modes import sample_frames
+from ..rotations.euler import axis_rotation
+from ..io.atomic import StrPath, write_text_atomic
+from ..method.blend import BlendResult
+from ..motion.clip import Clip
+from ..errors import PcaBlendError
+from ..rotations.facing import heading_angles
+from ..motion.kinematics import joint_transforms
 
 COLOR_A = "#1f77b4"  # blue
 COLOR_B = "#ff7f0e"  # orange

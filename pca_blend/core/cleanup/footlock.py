@@ -30,11 +30,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .angles import TAU, matrix_to_euler
-from .clip import Clip
-from .contacts import Foot, _runs, find_feet, leg_length
-from .errors import PcaBlendError
-from .kinematics import joint_transforms
+from ..rotations.euler import TAU, matrix_to_euler
+from ..motion.clip import Clip
+from ..gait.contacts import Foot, _runs, find_feet, leg_length
+from ..errors import PcaBlendError
+from ..motion.kinematics import joint_transforms
 
 EASE_SECONDS = 0.1  # default length of the ease in and out
 MIN_EASE_FRAMES = 2

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .clip import Clip
-from .errors import PcaBlendError
+from ..motion.clip import Clip
+from ..errors import PcaBlendError
 
 
 def resample(values: np.ndarray, frame_count: int) -> np.ndarray:

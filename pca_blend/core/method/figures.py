@@ -5,12 +5,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from .angles import euler_to_matrix, geodesic_angle
-from .blend import BlendResult, blend_rotations
-from .clip import Clip, Skeleton
-from .contacts import detect_contacts, find_feet, foot_skate
-from .errors import PcaBlendError
-from .gimbal import rotation_triples
+from ..rotations.euler import euler_to_matrix, geodesic_angle
+from ..method.blend import BlendResult, blend_rotations
+from ..motion.clip import Clip, Skeleton
+from ..gait.contacts import detect_contacts, find_feet, foot_skate
+from ..errors import PcaBlendError
 
 
 def mean_geodesic_deg(skeleton: Skeleton, rotations_x: np.ndarray, rotations_y: np.ndarray) -> float:
@@ -20,7 +19,7 @@ def mean_geodesic_deg(skeleton: Skeleton, rotations_x: np.ndarray, rotations_y: 
     """
     angles = [
         geodesic_angle(euler_to_matrix(rotations_x[:, columns], order), euler_to_matrix(rotations_y[:, columns], order))
-        for _, order, columns in rotation_triples(skeleton) if len(order) == 3
+        for _, order, columns in skeleton.rotation_triples() if len(order) == 3
     ]
     return float(np.degrees(np.mean(angles))) if angles else 0.0
 
@@ -33,7 +32,7 @@ def _as_analysed(result: BlendResult, clip: Clip) -> np.ndarray:
     """A result clip's rotations as the analysis sees them: heading-free, in A's column order."""
     pair = result.pair
     if pair.base_heading is not None:
-        from .facing import remove_heading
+        from .heading import remove_heading
 
         clip, _ = remove_heading(clip)
     columns = clip.skeleton.rotation_columns() if pair.base == "a" else pair.b_columns

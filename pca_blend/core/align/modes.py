@@ -19,9 +19,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .clip import Clip
-from .errors import PcaBlendError
-from .timing import resample
+from ..motion.clip import Clip
+from ..errors import PcaBlendError
+from ..motion.timing import resample
 
 ALIGN_MODES = ("resample", "cycle", "dtw")
 CYCLE_FRAMES = 60  # the paper time-normalises each gait cycle to 60 frames
@@ -113,7 +113,7 @@ def _paired_positions(base_cycles, base_frame_count: int, other_cycles, other_fr
     lead-in and lead-out, stretched linearly, so standing pairs with standing rather than
     with a step.
     """
-    from .cycles import frame_at_phase, phase_of_frames
+    from ..gait.cycles import frame_at_phase, phase_of_frames
 
     phase = phase_of_frames(base_cycles, base_frame_count)
     positions = np.asarray(frame_at_phase(other_cycles, np.mod(phase, other_cycles.count)
@@ -138,7 +138,7 @@ def _paired_positions(base_cycles, base_frame_count: int, other_cycles, other_fr
 def align_cycle(clip_a: Clip, clip_b: Clip, a: np.ndarray, b: np.ndarray, base: str,
                 frame_count: int | None) -> Alignment:
     """Frames paired by gait phase; each whole cycle time-normalised for the fit."""
-    from .cycles import find_cycles
+    from ..gait.cycles import find_cycles
 
     def cycles_of(clip: Clip, label: str):
         try:
@@ -184,7 +184,7 @@ def align_cycle(clip_a: Clip, clip_b: Clip, a: np.ndarray, b: np.ndarray, base: 
 def align_dtw(clip_a: Clip, clip_b: Clip, a: np.ndarray, b: np.ndarray, base: str,
               frame_count: int | None) -> Alignment:
     """The other clip warped onto the base clip's timeline by dynamic time warping."""
-    from .dtw import pose_features, warp_times
+    from ..align.dtw import pose_features, warp_times
 
     base_clip, other_clip = (clip_a, clip_b) if base == "a" else (clip_b, clip_a)
     base_rot, other_rot = (a, b) if base == "a" else (b, a)

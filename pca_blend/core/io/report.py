@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from .blend import BlendResult
-from .clip import Clip
+from ..method.blend import BlendResult
+from ..motion.clip import Clip
 
 
 def _input_entry(label: str, clip: Clip) -> dict:

@@ -13,10 +13,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .angles import axis_rotation, geodesic_angle
-from .clip import ROTATION_CHANNELS, Clip
-from .contacts import SIDES, detect_contacts, remove_flicker
-from .errors import PcaBlendError
+from ..rotations.euler import axis_rotation, geodesic_angle
+from ..motion.clip import ROTATION_CHANNELS, Clip
+from ..gait.contacts import SIDES, detect_contacts, remove_flicker
+from ..errors import PcaBlendError
 
 # A clip loops when the mean joint rotation from its last frame to its first is below this,
 # or below LOOP_STEPS typical frame-to-frame steps where frames are far apart (low rates).
