@@ -2,7 +2,8 @@
 
 import numpy as np
 
-from pca_blend.core.rotations.euler import euler_to_matrix, geodesic_angle
+from pca_blend.core.rotations.euler import euler_to_matrix
+from pca_blend.core.rotations.so3 import geodesic_angle
 
 
 def fcurve_keys(obj) -> dict:

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from pca_blend.core.rotations import euler as angles
+from pca_blend.core.rotations import so3
 from pca_blend.core.errors import PcaBlendError
 
 ORDERS = ["".join(p) for p in itertools.permutations("XYZ")]
@@ -242,12 +243,12 @@ def test_make_continuous_takes_a_single_joint():
 def test_geodesic_angle_of_a_turn_about_one_axis_is_that_angle(angle):
     start = random_rotations(1, seed=10)[0]
     turned = start @ angles.euler_to_matrix(np.array([angle, 0.0, 0.0]), "YXZ")
-    assert angles.geodesic_angle(start, turned) == pytest.approx(angle, rel=1e-9)
+    assert so3.geodesic_angle(start, turned) == pytest.approx(angle, rel=1e-9)
 
 
 def test_geodesic_angle_is_symmetric_and_batched():
     a, b = random_rotations(30, seed=11), random_rotations(30, seed=12)
-    forward = angles.geodesic_angle(a, b)
+    forward = so3.geodesic_angle(a, b)
     assert forward.shape == (30,)
-    assert np.allclose(forward, angles.geodesic_angle(b, a), atol=1e-12)
+    assert np.allclose(forward, so3.geodesic_angle(b, a), atol=1e-12)
     assert np.all((forward >= 0) & (forward <= np.pi))

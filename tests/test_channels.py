@@ -5,7 +5,8 @@ import pytest
 
 from conftest import mocap_files, sample_files
 from helpers import fcurve_keys
-from pca_blend.core.rotations.euler import euler_to_matrix, geodesic_angle
+from pca_blend.core.rotations.euler import euler_to_matrix
+from pca_blend.core.rotations.so3 import geodesic_angle
 from pca_blend.core.io.bvh import read_bvh
 
 pytestmark = pytest.mark.blender

@@ -9,7 +9,6 @@ from pca_blend.core.rotations import facing
 from pca_blend.core.rotations.euler import (
     axis_rotation,
     euler_to_matrix,
-    geodesic_angle,
     make_continuous,
     matrix_to_euler,
 )
@@ -17,6 +16,7 @@ from pca_blend.core.io.bvh import read_bvh
 from pca_blend.core.motion.clip import Clip, Joint, Skeleton
 from pca_blend.core.errors import PcaBlendError
 from pca_blend.core.rotations.continuity import twin_triples
+from pca_blend.core.rotations.so3 import geodesic_angle
 from pca_blend.core.motion.kinematics import joint_positions
 
 ROOT_CHANNELS = ("Xposition", "Yposition", "Zposition", "Zrotation", "Yrotation", "Xrotation")

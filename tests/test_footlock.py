@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from conftest import SAMPLE_DIR, mocap_dir
-from pca_blend.core.rotations.euler import geodesic_angle
+from pca_blend.core.rotations.so3 import geodesic_angle
 from pca_blend.core.method.blend import BlendSettings, blend_clips
 from pca_blend.core.io.bvh import read_bvh
 from pca_blend.core.gait.contacts import detect_contacts, find_feet, foot_skate, leg_length

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..rotations import so3
 from ..rotations.euler import TAU, matrix_to_euler
 from ..motion.clip import Clip
 from ..gait.contacts import Foot, _runs, find_feet, leg_length
@@ -93,40 +94,6 @@ def _frame(first: np.ndarray, second: np.ndarray) -> np.ndarray:
 def _rotation_between_frames(old: np.ndarray, new: np.ndarray) -> np.ndarray:
     """The rotation Q with Q @ old = new for two orthonormal bases."""
     return new @ np.swapaxes(old, -1, -2)
-
-
-def _exp(rotation_vectors: np.ndarray) -> np.ndarray:
-    """(..., 3, 3) rotations from axis * angle vectors (Rodrigues)."""
-    angle = np.linalg.norm(rotation_vectors, axis=-1)
-    axis = rotation_vectors / np.maximum(angle, _TINY)[..., None]
-    x, y, z = axis[..., 0], axis[..., 1], axis[..., 2]
-    zero = np.zeros_like(x)
-    skew = np.stack([np.stack([zero, -z, y], -1), np.stack([z, zero, -x], -1), np.stack([-y, x, zero], -1)], -2)
-    sin, cos = np.sin(angle)[..., None, None], np.cos(angle)[..., None, None]
-    return np.eye(3) + sin * skew + (1.0 - cos) * (skew @ skew)
-
-
-def _log(rotations: np.ndarray) -> np.ndarray:
-    """(..., 3) axis * angle vectors of (..., 3, 3) rotations, angle in [0, pi]."""
-    skew = np.stack(
-        [rotations[..., 2, 1] - rotations[..., 1, 2], rotations[..., 0, 2] - rotations[..., 2, 0],
-         rotations[..., 1, 0] - rotations[..., 0, 1]], axis=-1,
-    )
-    sin = np.linalg.norm(skew, axis=-1) / 2.0
-    cos = np.clip((np.trace(rotations, axis1=-2, axis2=-1) - 1.0) / 2.0, -1.0, 1.0)
-    angle = np.arctan2(sin, cos)
-    axis = skew / np.maximum(2.0 * sin, _TINY)[..., None]
-    # Near a half turn the skew part vanishes: the axis is then the column of R + I with the
-    # largest norm, signed to agree with what is left of the skew part.
-    near_pi = cos < -0.99
-    if np.any(near_pi):
-        symmetric = (rotations[near_pi] + np.eye(3)) / 2.0
-        columns = np.swapaxes(symmetric, -1, -2)
-        best = np.argmax(np.linalg.norm(columns, axis=-1), axis=-1)
-        flip = _normalise(columns[np.arange(len(best)), best])
-        sign = np.where(np.sum(flip * skew[near_pi], axis=-1) < 0.0, -1.0, 1.0)
-        axis[near_pi] = flip * sign[:, None]
-    return axis * angle[..., None]
 
 
 def _nearest_triples(matrices: np.ndarray, order: str, reference: np.ndarray) -> np.ndarray:
@@ -376,17 +343,17 @@ def _lock_leg(clip: Clip, positions: np.ndarray, orientations: np.ndarray, foot:
     new_hip_local, new_knee_local, ankle_goal = hip_local.copy(), knee_local.copy(), ankle_global.copy()
     new_hip_local[locked] = hip_local[locked] @ change_hip[on]
     new_knee_local[locked] = knee_local[locked] @ change_knee[on]
-    new_hip_local[~locked] = hip_local[~locked] @ _exp(_eased_turns(plan, off, lambda edge: _log(change_hip[edge])))
-    new_knee_local[~locked] = knee_local[~locked] @ _exp(_eased_turns(plan, off, lambda edge: _log(change_knee[edge])))
+    new_hip_local[~locked] = hip_local[~locked] @ so3.exp(_eased_turns(plan, off, lambda edge: so3.log(change_hip[edge])))
+    new_knee_local[~locked] = knee_local[~locked] @ so3.exp(_eased_turns(plan, off, lambda edge: so3.log(change_knee[edge])))
     if hold_orientation:
         turn = np.zeros((len(off), 3))
         for r, middle in enumerate(plan.middles):
             (start, stop), weight = plan.runs[r], plan.weights[r, off]
             near = weight > 0.0
             relative = _transpose(ankle_global[~locked][near]) @ orientations[middle, foot.ankle]
-            turn[near] += weight[near, None] * _log(relative)
+            turn[near] += weight[near, None] * so3.log(relative)
             ankle_goal[(frames >= start) & (frames < stop)] = orientations[middle, foot.ankle]
-        ankle_goal[~locked] = ankle_global[~locked] @ _exp(turn)
+        ankle_goal[~locked] = ankle_global[~locked] @ so3.exp(turn)
 
     # The ankle's local rotation that gives the foot its goal orientation under the new leg
     # (joints between hip and knee, or knee and ankle, ride along rigidly).

@@ -13,7 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..rotations.euler import axis_rotation, geodesic_angle
+from ..rotations.euler import axis_rotation
+from ..rotations.so3 import geodesic_angle
 from ..motion.clip import ROTATION_CHANNELS, Clip
 from ..gait.contacts import SIDES, detect_contacts, remove_flicker
 from ..errors import PcaBlendError

@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..rotations.euler import euler_to_matrix, geodesic_angle
+from ..rotations.euler import euler_to_matrix
+from ..rotations.so3 import geodesic_angle
 from ..method.blend import BlendResult, blend_rotations
 from ..motion.clip import Clip, Skeleton
 from ..gait.contacts import detect_contacts, find_feet, foot_skate

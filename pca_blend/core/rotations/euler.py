@@ -254,25 +254,3 @@ def make_continuous(angles: np.ndarray, order: str) -> np.ndarray:
     chosen = angles.copy()
     chosen[1:] = np.where(takes_twin[..., None], twins[1:], angles[1:])
     return unwrap(chosen, axis=0)  # each channel on the branch nearest the frame before
-
-
-def geodesic_angle(rotations_a: np.ndarray, rotations_b: np.ndarray) -> np.ndarray:
-    """(...) angle in radians, in [0, pi], of the rotation taking ``rotations_a`` to ``rotations_b``.
-
-    arccos((trace(Ra^T Rb) - 1) / 2), computed with atan2 of the sine (from the skew part) and
-    the cosine so that small angles keep full precision.
-    """
-    relative = np.swapaxes(np.asarray(rotations_a, dtype=float), -1, -2) @ np.asarray(
-        rotations_b, dtype=float
-    )
-    cos = (np.trace(relative, axis1=-2, axis2=-1) - 1.0) / 2.0
-    skew = np.stack(
-        [
-            relative[..., 2, 1] - relative[..., 1, 2],
-            relative[..., 0, 2] - relative[..., 2, 0],
-            relative[..., 1, 0] - relative[..., 0, 1],
-        ],
-        axis=-1,
-    )
-    sin = np.linalg.norm(skew, axis=-1) / 2.0
-    return np.arctan2(sin, np.clip(cos, -1.0, 1.0))

@@ -1,0 +1,172 @@
+"""Rotations as 3x3 matrices: the exponential and logarithm, means, interpolation, angles.
+
+A rotation vector ``v`` (axis times angle, radians) and a rotation matrix ``R`` are tied by
+``R = exp(v)`` and ``v = log(R)``, with ``|log(R)| <= pi``. Every function is vectorised over
+any leading batch shape and works on column vectors (``R @ x``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import PcaBlendError
+
+# Below this angle (radians) the series of sin(x)/x and (1 - cos x)/x^2 are used instead
+# of the ratios themselves, which lose precision there.
+_SMALL_ANGLE = 1e-4
+# Above this cosine of the angle is near a half turn, where the skew part of R vanishes and
+# the axis comes from the symmetric part instead.
+_NEAR_HALF_TURN = -0.99
+KARCHER_TOLERANCE = 1e-12  # METHOD.md: iterate until the step is below 1e-12 rad
+KARCHER_MAX_ITERATIONS = 200
+
+
+def hat(vectors: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) skew-symmetric matrices with ``hat(v) @ x == cross(v, x)``."""
+    vectors = np.asarray(vectors, dtype=float)
+    x, y, z = vectors[..., 0], vectors[..., 1], vectors[..., 2]
+    zero = np.zeros_like(x)
+    return np.stack([np.stack([zero, -z, y], -1), np.stack([z, zero, -x], -1), np.stack([-y, x, zero], -1)], -2)
+
+
+def exp(rotation_vectors: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) rotations of (..., 3) rotation vectors (Rodrigues' formula)."""
+    vectors = np.asarray(rotation_vectors, dtype=float)
+    if vectors.shape[-1:] != (3,):
+        raise PcaBlendError(f"rotation vectors need 3 values in the last axis, got shape {vectors.shape}")
+    angle = np.linalg.norm(vectors, axis=-1)
+    small = angle < _SMALL_ANGLE
+    squared = angle * angle
+    safe = np.where(small, 1.0, angle)
+    # sin(x)/x and (1 - cos x)/x^2, by their series where x is small.
+    a = np.where(small, 1.0 - squared / 6.0 + squared * squared / 120.0, np.sin(safe) / safe)
+    b = np.where(small, 0.5 - squared / 24.0 + squared * squared / 720.0, (1.0 - np.cos(safe)) / (safe * safe))
+    skew = hat(vectors)
+    return np.eye(3) + a[..., None, None] * skew + b[..., None, None] * (skew @ skew)
+
+
+def log(rotations: np.ndarray) -> np.ndarray:
+    """(..., 3) rotation vectors of (..., 3, 3) rotations, angle in [0, pi].
+
+    The angle is atan2 of the sine (from the skew part) and the cosine (from the trace), so it
+    keeps full precision near 0 and near pi; near a half turn the axis is read from the
+    symmetric part ``(R + R^T) / 2 - cos(angle) I = (1 - cos(angle)) a a^T``.
+    """
+    rotations = np.asarray(rotations, dtype=float)
+    if rotations.shape[-2:] != (3, 3):
+        raise PcaBlendError(f"rotations need shape (..., 3, 3), got {rotations.shape}")
+    skew = 0.5 * np.stack(
+        [rotations[..., 2, 1] - rotations[..., 1, 2], rotations[..., 0, 2] - rotations[..., 2, 0],
+         rotations[..., 1, 0] - rotations[..., 0, 1]], axis=-1,
+    )  # sin(angle) * axis
+    sin = np.linalg.norm(skew, axis=-1)
+    cos = np.clip((np.trace(rotations, axis1=-2, axis2=-1) - 1.0) / 2.0, -1.0, 1.0)
+    angle = np.arctan2(sin, cos)
+    small = angle < _SMALL_ANGLE
+    safe_sin = np.where(small | (sin == 0.0), 1.0, sin)
+    # angle / sin(angle), by its series where the angle is small.
+    ratio = np.where(small, 1.0 + angle * angle / 6.0, angle / safe_sin)
+    vectors = skew * ratio[..., None]
+    near_half_turn = cos < _NEAR_HALF_TURN
+    if np.any(near_half_turn):
+        chosen = rotations[near_half_turn]
+        chosen_cos = cos[near_half_turn]
+        symmetric = 0.5 * (chosen + np.swapaxes(chosen, -1, -2)) - chosen_cos[:, None, None] * np.eye(3)
+        # The column with the largest diagonal entry is the best-conditioned multiple of the axis.
+        best = np.argmax(np.diagonal(symmetric, axis1=-2, axis2=-1), axis=-1)
+        axis = symmetric[np.arange(len(best)), :, best]
+        axis /= np.maximum(np.linalg.norm(axis, axis=-1, keepdims=True), 1e-300)
+        # The axis' sign is the skew part's where it has one (exactly at pi both signs are right).
+        sign = np.where(np.sum(axis * skew[near_half_turn], axis=-1) < 0.0, -1.0, 1.0)
+        vectors[near_half_turn] = axis * (sign * angle[near_half_turn])[:, None]
+    return vectors
+
+
+def geodesic_angle(rotations_a: np.ndarray, rotations_b: np.ndarray) -> np.ndarray:
+    """(...) angle in radians, in [0, pi], of the rotation taking ``rotations_a`` to ``rotations_b``."""
+    relative = np.swapaxes(np.asarray(rotations_a, dtype=float), -1, -2) @ np.asarray(rotations_b, dtype=float)
+    return np.linalg.norm(log(relative), axis=-1)
+
+
+def nearest_rotation(matrices: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) the rotation nearest each matrix (Frobenius norm): its polar factor with
+    determinant +1."""
+    u, _, vt = np.linalg.svd(np.asarray(matrices, dtype=float))
+    sign = np.where(np.linalg.det(u @ vt) < 0.0, -1.0, 1.0)
+    u[..., :, -1] *= sign[..., None]
+    return u @ vt
+
+
+def chordal_mean(rotations: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) the rotation nearest the sum of (N, ..., 3, 3) rotations over axis 0."""
+    rotations = np.asarray(rotations, dtype=float)
+    if rotations.ndim < 3 or rotations.shape[0] == 0:
+        raise PcaBlendError(f"a mean needs rotations of shape (N >= 1, ..., 3, 3), got {rotations.shape}")
+    return nearest_rotation(rotations.sum(axis=0))
+
+
+def karcher_mean(rotations: np.ndarray, *, tolerance: float = KARCHER_TOLERANCE,
+                 max_iterations: int = KARCHER_MAX_ITERATIONS) -> np.ndarray:
+    """(..., 3, 3) the intrinsic (Karcher) mean of (N, ..., 3, 3) rotations over axis 0.
+
+    Starts from the chordal mean and repeats ``M <- M exp(mean log(M^T R))`` until every step
+    is below ``tolerance`` radians (METHOD.md, "Rotation spaces"). Rounding can keep a step a
+    few units of 1e-16 above zero, never above the tolerance, for data that has a mean; the
+    loop ends after ``max_iterations`` in any case (rotations spread over half turns from
+    every candidate have no unique mean, and any of them serves as a reference).
+    """
+    rotations = np.asarray(rotations, dtype=float)
+    mean = chordal_mean(rotations)
+    for _ in range(max_iterations):
+        step = log(np.swapaxes(mean, -1, -2)[None] @ rotations).mean(axis=0)
+        mean = nearest_rotation(mean @ exp(step))  # re-orthonormalised: rounding must not pile up
+        if float(np.max(np.linalg.norm(step, axis=-1), initial=0.0)) < tolerance:
+            break
+    return mean
+
+
+def slerp(start: np.ndarray, end: np.ndarray, weight: np.ndarray | float) -> np.ndarray:
+    """(..., 3, 3) rotations a fraction ``weight`` of the way from ``start`` to ``end`` along
+    the shortest arc: ``start exp(weight log(start^T end))``."""
+    start = np.asarray(start, dtype=float)
+    weight = np.asarray(weight, dtype=float)
+    step = log(np.swapaxes(start, -1, -2) @ np.asarray(end, dtype=float))
+    return start @ exp(step * weight[..., None])
+
+
+def sample_rotations(rotations: np.ndarray, positions: np.ndarray, *, cyclic: bool = False) -> np.ndarray:
+    """(N, ..., 3, 3) rotations of (F, ..., 3, 3) at fractional frame positions, by slerp.
+
+    Positions are clamped to [0, F - 1]; with ``cyclic`` they are taken modulo F instead and
+    the last frame runs into the first.
+    """
+    rotations = np.asarray(rotations, dtype=float)
+    frame_count = rotations.shape[0]
+    positions = np.asarray(positions, dtype=float)
+    if cyclic:
+        positions = np.mod(positions, frame_count)
+        low = np.minimum(np.floor(positions).astype(int), frame_count - 1)
+        high = (low + 1) % frame_count
+    else:
+        positions = np.clip(positions, 0.0, frame_count - 1)
+        low = np.floor(positions).astype(int)
+        high = np.minimum(low + 1, frame_count - 1)
+    weight = (positions - low).reshape((-1,) + (1,) * (rotations.ndim - 3))
+    return slerp(rotations[low], rotations[high], weight)
+
+
+def to_quaternions(rotations: np.ndarray) -> np.ndarray:
+    """(..., 4) unit quaternions (w, x, y, z), w >= 0, of (..., 3, 3) rotations."""
+    vectors = log(rotations)
+    angle = np.linalg.norm(vectors, axis=-1)
+    axis = vectors / np.maximum(angle, 1e-300)[..., None]
+    return np.concatenate([np.cos(angle / 2.0)[..., None], axis * np.sin(angle / 2.0)[..., None]], axis=-1)
+
+
+def twist_angle(rotations: np.ndarray, axis: np.ndarray) -> np.ndarray:
+    """(...) the angle in (-pi, pi] that (..., 3, 3) rotations turn about a unit ``axis`` (3,)
+    or (..., 3): the twist of their swing-twist split, ``2 atan2(q_xyz . axis, q_w)``."""
+    quaternions = to_quaternions(rotations)
+    along = np.sum(quaternions[..., 1:] * np.asarray(axis, dtype=float), axis=-1)
+    twist = 2.0 * np.arctan2(along, quaternions[..., 0])
+    return np.where(twist > np.pi, twist - 2.0 * np.pi, twist)
