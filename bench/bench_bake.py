@@ -44,7 +44,8 @@ import numpy as np  # noqa: E402
 
 from pca_blend.blender import channels, compat, pipeline  # noqa: E402
 from pca_blend.cli import build_parser, run  # noqa: E402
-from pca_blend.core.rotations.euler import euler_to_matrix, make_continuous, matrix_to_euler  # noqa: E402
+from pca_blend.core.rotations.continuity import make_continuous  # noqa: E402
+from pca_blend.core.rotations.euler import euler_to_matrix, matrix_to_euler  # noqa: E402
 from pca_blend.core.io.bvh import write_bvh  # noqa: E402
 from pca_blend.core.motion.clip import Clip, Joint, Skeleton  # noqa: E402
 from pca_blend.core.progress import no_progress  # noqa: E402

@@ -20,10 +20,11 @@ import time
 
 from . import __version__
 from .core.io.atomic import check_writable
-from .core.method.blend import (
-    ALIGN_MODES, DEFAULT_ALIGN, DEFAULT_BASE, DEFAULT_RECIPE, DEFAULT_SIGMA, BlendSettings, analyze_pair,
-    choose_n_components, finish_blend, prepare_pair,
-)
+from .core.align.modes import ALIGN_MODES
+from .core.cleanup.steps import CleanupSettings
+from .core.method.blend import DEFAULT_RECIPE, DEFAULT_SIGMA, analyze_pair, choose_n_components, finish_blend
+from .core.method.pair import DEFAULT_ALIGN, DEFAULT_BASE, check_request, prepare_pair
+from .core.method.spaces import DEFAULT_SPACE, SPACES
 from .core.errors import PcaBlendError
 from .core.progress import StderrProgress
 from .core.method.recipes import PRESETS, parse_recipe
@@ -59,6 +60,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--frames", type=int, metavar="N", help="frame count of the analysis (default: the base's)")
     parser.add_argument("--align", choices=ALIGN_MODES, default=DEFAULT_ALIGN,
                         help=f"time alignment (default {DEFAULT_ALIGN}; see README)")
+    parser.add_argument("--space", choices=SPACES, default=DEFAULT_SPACE,
+                        help="the coordinates the PCA sees: each joint's tangent space at its mean rotation "
+                             f"(tangent), or the Euler channels as the paper does (euler; default {DEFAULT_SPACE})")
     parser.add_argument("--no-align-facing", dest="align_facing", action="store_false",
                         help="blend the root's heading too, as the paper does (default: the result takes the "
                              "base clip's heading)")
@@ -98,6 +102,7 @@ def _check_request(args) -> None:
     if args.clamp is not None and not (args.clamp >= 0 and math.isfinite(args.clamp)):
         raise PcaBlendError(f"--clamp must be a finite 0 degrees or more, got {args.clamp:g}")
     parse_recipe(args.recipe)
+    check_request(args.base, args.align, args.space, args.frames)
     outputs = [p for p in (args.output, args.report, args.save_blend, args.preview) if p is not None]
     if any(not p.strip() for p in outputs):
         raise PcaBlendError("an output path is empty")
@@ -156,8 +161,9 @@ def run(args, progress=None) -> dict:
     clip_a = pipeline.read_checked(args.clip_a)
     clip_b = pipeline.read_checked(args.clip_b)
     # Fail on a skeleton mismatch or an impossible n before Blender does any work.
-    prepare_pair(clip_a, clip_b, base=args.base, frame_count=args.frames, align="resample",
-                 align_facing=False)
+    from .core.motion.skeletons import check_same_layout
+
+    check_same_layout(clip_a, clip_b)
     K = clip_a.skeleton.rotation_columns().size
     if args.n_components is not None and args.n_components > K:
         raise PcaBlendError(f"--n must be between 0 and K={K}, got {args.n_components}")
@@ -180,16 +186,16 @@ def run(args, progress=None) -> dict:
 
     stage("analyze", 0.5)
     pair = prepare_pair(source_a, source_b, base=args.base, frame_count=args.frames, align=args.align,
-                        align_facing=args.align_facing)
-    for warning in pair.alignment.warnings:
-        sys.stderr.write(f"pca_blend: warning: {warning}\n")
+                        align_facing=args.align_facing, space=args.space)
     analysis = analyze_pair(pair)
     n = choose_n_components(analysis, args.n_components, args.sigma)
     done("analyze")
 
     stage("clean-up", 0.52)
-    result = finish_blend(pair, analysis, recipe, n, BlendSettings(
+    result = finish_blend(pair, analysis, recipe, n, CleanupSettings(
         foot_lock=args.foot_lock, smooth_hz=args.smooth, clamp_deg=args.clamp))
+    for note in result.notes:
+        sys.stderr.write(f"pca_blend: warning: {note}\n")
     done("clean-up")
 
     stage("figures", 0.55)

@@ -51,18 +51,18 @@ def test_the_foot_lock_only_lowers_the_base_root_by_at_most_five_percent_of_a_le
 def test_cycle_mode_pairs_heel_strike_with_heel_strike_across_frame_rates(walks):
     a, b = walks  # A at 50 fps with 1.2 s cycles, B at 60 fps with 1 s cycles
     pair = prepare_pair(a, b, align="cycle")
-    assert pair.alignment.mode == "cycle" and not pair.alignment.warnings
+    assert pair.pairing.mode == "cycle" and not pair.pairing.warnings
     # Base B's strike frames meet A at its own strikes: seconds, not frame numbers.
-    np.testing.assert_allclose(pair.alignment.other_times[STRIKES], STRIKES * a.frame_time, atol=2.5 * a.frame_time)
+    np.testing.assert_allclose(pair.pairing.other_times[STRIKES], STRIKES * a.frame_time, atol=2.5 * a.frame_time)
 
 
 def test_cycle_mode_time_normalises_every_cycle_to_sixty_frames_for_the_fit(walks):
     a, b = walks
     pair = prepare_pair(a, b, align="cycle")
-    details = pair.alignment.details
+    details = pair.pairing.details
     used = min(details["cycles_a"], details["cycles_b"])
     assert details["cycles_used"] == used
-    assert pair.a.shape[0] == pair.b.shape[0] == 60 * used  # one frame count for both (METHOD.md)
+    assert pair.fit_a.shape[0] == pair.fit_b.shape[0] == 60 * used  # one frame count for both (METHOD.md)
     assert details["cycles_a"] >= 3 and details["cycles_b"] >= 3
     assert details["cycle_seconds_a"] == pytest.approx(1.2, abs=0.05)
     assert details["cycle_seconds_b"] == pytest.approx(1.0, abs=0.05)
@@ -71,14 +71,14 @@ def test_cycle_mode_time_normalises_every_cycle_to_sixty_frames_for_the_fit(walk
 def test_frames_sets_the_frames_per_cycle_in_cycle_mode(walks):
     a, b = walks
     pair = prepare_pair(a, b, align="cycle", frame_count=30)
-    assert pair.a.shape[0] == 30 * pair.alignment.details["cycles_used"]
+    assert pair.fit_a.shape[0] == 30 * pair.pairing.details["cycles_used"]
 
 
 def test_a_clip_without_a_gait_cycle_falls_back_with_a_warning(walks):
     a, b = walks
     standing = a.with_motion(np.repeat(a.motion[:1], a.frame_count, axis=0), source="standing.bvh")
     result = blend_clips(standing, b, BlendSettings(align="cycle", n_components=2))
-    alignment = result.pair.alignment
+    alignment = result.pair.pairing
     assert alignment.mode == "resample"
     assert len(alignment.warnings) == 1 and "standing.bvh" in alignment.warnings[0]
     assert np.isfinite(result.clip.motion).all()
@@ -90,7 +90,7 @@ def test_the_same_motion_at_twice_the_frame_rate_pairs_by_seconds(walks, mode):
     fast = at_rate(b, 2)  # 120 fps copy of B
     pair = prepare_pair(fast, b, align=mode)
     base_seconds = np.arange(b.frame_count) * b.frame_time
-    np.testing.assert_allclose(pair.alignment.other_times, base_seconds, atol=1.5 * b.frame_time)
+    np.testing.assert_allclose(pair.pairing.other_times, base_seconds, atol=1.5 * b.frame_time)
 
 
 def test_dtw_recovers_a_smooth_time_warp(walks):
@@ -107,13 +107,13 @@ def test_dtw_recovers_a_smooth_time_warp(walks):
     pair = prepare_pair(warped, b, align="dtw")
     # Base frame i shows the pose of warped frame j where warp[j] = i.
     expected = np.interp(frames, warp, frames) * b.frame_time
-    assert np.abs(pair.alignment.other_times - expected).max() < 3 * b.frame_time
+    assert np.abs(pair.pairing.other_times - expected).max() < 3 * b.frame_time
 
 
 def test_looping_clips_count_as_cyclic(mocap):
     a = read_bvh(mocap / "142_05_EDIT_LOOP.bvh")
     b = read_bvh(mocap / "142_08_EDIT_LOOP.bvh")
-    details = prepare_pair(a, b, align="cycle").alignment.details
+    details = prepare_pair(a, b, align="cycle").pairing.details
     assert details["cyclic_a"] and details["cyclic_b"]
 
 
@@ -126,8 +126,8 @@ def test_dtw_falls_back_with_a_warning_when_one_clip_is_more_than_twice_as_long(
     short = a.with_motion(a.motion[:100], source="short.bvh")  # 2 s against B's 4 s
     pair = prepare_pair(short, b.with_motion(np.concatenate([b.motion, b.motion[1:]]), source="long.bvh"),
                         align="dtw")
-    assert pair.alignment.mode == "resample" and pair.alignment.details["requested"] == "dtw"
-    assert len(pair.alignment.warnings) == 1 and "slope" in pair.alignment.warnings[0]
+    assert pair.pairing.mode == "resample" and pair.pairing.details["requested"] == "dtw"
+    assert len(pair.pairing.warnings) == 1 and "slope" in pair.pairing.warnings[0]
 
 
 
@@ -136,7 +136,7 @@ def test_both_clips_enter_the_analysis_with_one_frame_count(walks, mode):
     a, b = walks
     shorter = a.with_motion(a.motion[:150])  # two whole cycles against B's four
     pair = prepare_pair(shorter, b, align=mode)
-    assert pair.a.shape == pair.b.shape
+    assert pair.fit_a.shape == pair.fit_b.shape
 
 
 def test_the_clips_most_central_cycles_are_used():

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from pca_blend.core.rotations import euler as angles
-from pca_blend.core.rotations import so3
+from pca_blend.core.rotations import continuity, so3
 from pca_blend.core.errors import PcaBlendError
 
 ORDERS = ["".join(p) for p in itertools.permutations("XYZ")]
@@ -215,7 +215,7 @@ def test_make_continuous_recovers_a_smooth_path_from_principal_angles(order):
     path = smooth_path(200, 4)
     principal = angles.matrix_to_euler(angles.euler_to_matrix(path, order), order)
     principal[0] = path[0]  # the path starts on a principal triple except for branches
-    result = angles.make_continuous(principal, order)
+    result = continuity.make_continuous(principal, order)
     assert np.abs(result - path).max() < 1e-9
 
 
@@ -223,7 +223,7 @@ def test_make_continuous_recovers_a_smooth_path_from_principal_angles(order):
 def test_make_continuous_keeps_every_frame_s_rotation(order):
     path = smooth_path(120, 3)
     principal = angles.matrix_to_euler(angles.euler_to_matrix(path, order), order)
-    result = angles.make_continuous(principal, order)
+    result = continuity.make_continuous(principal, order)
     difference = angles.euler_to_matrix(result, order) - angles.euler_to_matrix(principal, order)
     assert np.abs(difference).max() < 1e-12
     assert np.array_equal(result[0], principal[0])
@@ -233,7 +233,7 @@ def test_make_continuous_takes_a_single_joint():
     path = smooth_path(80, 1)[:, 0]
     principal = angles.matrix_to_euler(angles.euler_to_matrix(path, "ZXY"), "ZXY")
     principal[0] = path[0]
-    assert np.abs(angles.make_continuous(principal, "ZXY") - path).max() < 1e-9
+    assert np.abs(continuity.make_continuous(principal, "ZXY") - path).max() < 1e-9
 
 
 # --- distances -------------------------------------------------------------------------

@@ -80,10 +80,11 @@ def test_a_joint_at_plus_179_in_a_and_minus_179_in_b_is_two_degrees_apart():
     column = a.skeleton.rotation_columns()[4]
     a.motion[:, column] = np.radians(179.0)
     b.motion[:, column] = np.radians(-179.0)
-    pair = prepare_pair(a, b, align_facing=False)
+    pair = prepare_pair(a, b, align_facing=False, space="euler")
     k = list(a.skeleton.rotation_columns()).index(column)
-    assert np.degrees(pair.a[:, k] - pair.b[:, k]) == pytest.approx(np.full(100, -2.0))
-    result = blend_clips(a, b, BlendSettings(recipe="A.top + B.rest - mean", n_components=2, align_facing=False))
+    assert np.degrees(pair.fit_a[:, k] - pair.fit_b[:, k]) == pytest.approx(np.full(100, -2.0))
+    result = blend_clips(a, b, BlendSettings(recipe="A.top + B.rest - mean", n_components=2, align_facing=False,
+                                             space="euler"))
     wrapped = (np.degrees(result.clip.motion[:, column]) + 180) % 360 - 180
     assert np.all(np.abs(np.abs(wrapped) - 180) < 1.01)  # stays between the two, near ±180°
 
@@ -94,9 +95,9 @@ def test_clips_wrapped_along_time_are_unwrapped_before_the_analysis():
     smooth = np.linspace(np.radians(150), np.radians(210), 100)
     a.motion[:, column] = (smooth + np.pi) % (2 * np.pi) - np.pi  # jumps from +180 to -180
     b.motion[:, column] = smooth
-    pair = prepare_pair(a, b, align_facing=False)
+    pair = prepare_pair(a, b, align_facing=False, space="euler")
     k = list(a.skeleton.rotation_columns()).index(column)
-    np.testing.assert_allclose(pair.a[:, k], pair.b[:, k], atol=1e-12)
+    np.testing.assert_allclose(pair.fit_a[:, k], pair.fit_b[:, k], atol=1e-12)
 
 
 def test_joints_are_matched_by_name_when_the_files_list_them_in_another_order():
@@ -106,7 +107,7 @@ def test_joints_are_matched_by_name_when_the_files_list_them_in_another_order():
     # The same motion as A, with B's columns listing the joints in another order.
     by_label = {label: a.motion[:, i] for i, label in enumerate(a.skeleton.channel_labels())}
     b = Clip("b", reordered, a.frame_time, np.stack([by_label[l] for l in reordered.channel_labels()], axis=1))
-    result = blend_clips(a, b, BlendSettings(recipe="eq9", n_components=0, align_facing=False))
+    result = blend_clips(a, b, BlendSettings(recipe="eq9", n_components=0, align_facing=False, space="euler"))
     expected = {label: 2 * by_label[label] for label in a.skeleton.channel_labels()}
     for i, label in enumerate(reordered.channel_labels()):
         if label.endswith("rotation"):
@@ -151,27 +152,3 @@ def test_the_default_picks_n_from_sigma_ninety_percent():
     sigma = result.analysis.sigma
     assert sigma[result.n_components] >= 0.9 - 1e-12 > sigma[result.n_components - 1]
     assert result.sigma == sigma[result.n_components]
-
-
-def test_a_noisy_channel_near_180_degrees_does_not_drift_by_whole_turns():
-    from pca_blend.core.rotations.euler import recentre_drifting, unwrap
-
-    rng = np.random.default_rng(5)
-    noisy = np.pi + rng.normal(0, 1.2, (400, 1))  # flips across ±180° frame after frame
-    wrapped = (noisy + np.pi) % (2 * np.pi) - np.pi
-    drifted = unwrap(wrapped)
-    assert np.ptp(drifted) > 4 * np.pi  # unwrapping adds up turns the joint never made
-    spin = np.linspace(0, 6 * np.pi, 400)[:, None]  # a joint that really turns three times
-    a, b, moved = recentre_drifting(np.hstack([drifted[:200], spin[:200]]), np.hstack([drifted[200:], spin[200:]]))
-    assert list(moved) == [0]
-    both = np.concatenate([a, b])
-    assert np.ptp(both[:, 0]) <= 2 * np.pi
-    np.testing.assert_allclose(np.cos(both[:, 0]), np.cos(drifted[:, 0]), atol=1e-12)  # same angles
-    np.testing.assert_allclose(np.sin(both[:, 0]), np.sin(drifted[:, 0]), atol=1e-12)
-    np.testing.assert_array_equal(both[:, 1], spin[:, 0])
-
-
-def test_the_drifting_channels_are_named_in_the_pair(mocap):
-    a = read_bvh(mocap / "131_01.bvh")
-    b = read_bvh(mocap / "131_02.bvh")
-    assert {label.split(".")[0] for label in prepare_pair(a, b).recentred} == {"RThumb"}

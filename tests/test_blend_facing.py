@@ -61,11 +61,14 @@ def test_turning_the_base_clip_turns_the_result_with_it(path_a, path_b):
     assert max_rotation_difference_deg(turned(straight, 90.0), base_turned) <= 0.01
 
 
-def test_without_facing_alignment_eq9_adds_the_shared_heading_twice():
+def test_without_facing_alignment_eq9_in_euler_channels_adds_the_shared_heading_twice_and_in_the_tangent_space_once():
     a, b = read_bvh("sample_bvh/walk_a.bvh"), read_bvh("sample_bvh/walk_b.bvh")
     a, b = turned(a, 40.0), turned(b, 40.0)
-    literal = blend_clips(a, b, BlendSettings(recipe="eq9", n_components=0, align_facing=False)).clip
-    aligned = blend_clips(a, b, BlendSettings(recipe="eq9", n_components=0)).clip
+    literal = blend_clips(a, b, BlendSettings(recipe="eq9", n_components=0, align_facing=False, space="euler")).clip
+    aligned = blend_clips(a, b, BlendSettings(recipe="eq9", n_components=0, space="euler")).clip
+    # Rows of the tangent space are rotations relative to the shared mean: A + B adds both
+    # clips' departures from it, so the mean pose (and the heading it holds) counts once.
+    tangent = blend_clips(a, b, BlendSettings(recipe="eq9", n_components=0, align_facing=False)).clip
     from pca_blend.core.rotations.facing import heading_angles
 
     def heading(clip):
@@ -75,3 +78,4 @@ def test_without_facing_alignment_eq9_adds_the_shared_heading_twice():
 
     assert np.median(heading(aligned)) == pytest.approx(np.median(heading(b)), abs=1.0)
     assert np.median(heading(literal)) == pytest.approx(2 * np.median(heading(b)), abs=5.0)
+    assert np.median(heading(tangent)) == pytest.approx(np.median(heading(b)), abs=5.0)

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from pca_blend.core.method.blend import BlendSettings, blend_clips, blend_rotations, prepare_pair, analyze_pair
 from pca_blend.core.io.bvh import read_bvh
+from pca_blend.core.method.blend import BlendSettings, blend_clips
 from pca_blend.core.method.figures import blend_figures
-from pca_blend.core.method.recipes import parse_recipe
+from pca_blend.core.method.pair import analysed_poses
 
 
 @pytest.fixture(scope="module")
@@ -27,27 +27,52 @@ def count_outside(values, a, b, widen_deg):
     return count
 
 
+def channels_on_a_branch(a, b):
+    """Both files' rotation channels in radians, unwrapped by numpy, B's moved by whole turns
+    onto A's branch: computed here from the clips alone, not from the pipeline's arrays."""
+    turn = 2 * np.pi
+    a_channels = np.unwrap(a.rotations, axis=0)
+    b_channels = np.unwrap(b.rotations, axis=0)  # the samples list their joints in one order
+    shift = turn * np.round((a_channels.mean(axis=0) - b_channels.mean(axis=0)) / turn)
+    return a_channels, b_channels + shift, shift
+
+
 @pytest.mark.parametrize("widen", [0.0, 2.0, 10.0])
 def test_the_clamp_count_matches_an_independent_count_of_eq9s_values_outside_the_inputs_range(walks, widen):
     a, b = walks
-    result = blend_clips(a, b, BlendSettings(recipe="eq9", n_components=3, clamp_deg=widen, foot_lock=False))
-    pair = result.pair
-    eq9 = blend_rotations(pair, result.analysis, parse_recipe("eq9"), 3)
-    expected = count_outside(eq9, pair.a_all, pair.b_all, widen)
+    settings = dict(recipe="eq9", n_components=3, foot_lock=False, align_facing=False, space="euler")
+    raw = blend_clips(a, b, BlendSettings(**settings)).clip  # base B: its channels, on B's own branch
+    a_channels, b_channels, shift = channels_on_a_branch(a, b)
+    eq9 = raw.rotations + shift
+    expected = count_outside(eq9, a_channels, b_channels, widen)
     assert expected > 0
+    result = blend_clips(a, b, BlendSettings(**settings, clamp_deg=widen))
     assert result.cleanup.clamp_held == expected
     assert blend_figures(result)["cleanup"]["clamp_held"] == expected
 
 
-def test_a_clamped_result_stays_inside_the_inputs_widened_range(walks):
+def test_a_clamped_euler_result_stays_inside_the_inputs_widened_range(walks):
     a, b = walks
     result = blend_clips(a, b, BlendSettings(recipe="eq9", n_components=3, clamp_deg=5.0, foot_lock=False,
-                                             align_facing=False))
-    pair = result.pair
-    low = np.minimum(pair.a_all.min(axis=0), pair.b_all.min(axis=0)) - np.radians(5.0)
-    high = np.maximum(pair.a_all.max(axis=0), pair.b_all.max(axis=0)) + np.radians(5.0)
-    rotations = result.clip.motion[:, pair.b_columns]
+                                             align_facing=False, space="euler"))
+    a_channels, b_channels, shift = channels_on_a_branch(a, b)
+    low = np.minimum(a_channels.min(axis=0), b_channels.min(axis=0)) - np.radians(5.0)
+    high = np.maximum(a_channels.max(axis=0), b_channels.max(axis=0)) + np.radians(5.0)
+    rotations = result.clip.rotations + shift
     assert np.all(rotations >= low - 1e-9) and np.all(rotations <= high + 1e-9)
+
+
+def test_a_clamped_tangent_result_stays_inside_each_joints_principal_box(walks):
+    a, b = walks
+    result = blend_clips(a, b, BlendSettings(recipe="eq9", n_components=3, clamp_deg=5.0, foot_lock=False))
+    pair = result.pair
+    basis = pair.space.limit_basis(pair.a_all, pair.b_all)
+    inputs = np.concatenate([pair.a_all, pair.b_all]) @ basis
+    low, high = inputs.min(axis=0) - np.radians(5.0), inputs.max(axis=0) + np.radians(5.0)
+    cleaned = pair.space.encode(analysed_poses(pair, result.clip))
+    projected = cleaned @ basis
+    assert result.cleanup.clamp_held > 0
+    assert np.all(projected >= low - 1e-9) and np.all(projected <= high + 1e-9)
 
 
 def test_smoothing_lowers_the_jerk_and_the_report_gives_both(walks):

@@ -9,14 +9,13 @@ from pca_blend.core.rotations import facing
 from pca_blend.core.rotations.euler import (
     axis_rotation,
     euler_to_matrix,
-    make_continuous,
     matrix_to_euler,
 )
 from pca_blend.core.io.bvh import read_bvh
 from pca_blend.core.motion.clip import Clip, Joint, Skeleton
 from pca_blend.core.errors import PcaBlendError
-from pca_blend.core.rotations.continuity import twin_triples
-from pca_blend.core.rotations.so3 import geodesic_angle
+from pca_blend.core.rotations.continuity import make_continuous, twin_triples
+from pca_blend.core.rotations.so3 import geodesic_angle, twist_angle
 from pca_blend.core.motion.kinematics import joint_positions
 
 ROOT_CHANNELS = ("Xposition", "Yposition", "Zposition", "Zrotation", "Yrotation", "Xrotation")
@@ -98,37 +97,32 @@ def test_split_heading_rebuilds_every_root_rotation():
     assert np.abs(facing.heading_matrices(headings) @ rest - rotations).max() < 1e-12
 
 
-def test_the_rest_faces_plus_z():
+def test_the_rest_has_no_twist_about_the_vertical():
     _, rest = facing.split_heading(random_rotations(500, seed=2))
-    forward = rest[:, :, 2]
-    assert np.abs(forward[:, 0]).max() < 1e-12 and np.all(forward[:, 2] > 0.0)
+    assert np.abs(twist_angle(rest, np.array([0.0, 1.0, 0.0]))).max() < 1e-12
 
 
-def pitched_up(yaw: np.ndarray, pitch_from_vertical: float, roll: float) -> np.ndarray:
-    """Ry(yaw) Rx(pitch) Rz(roll): forward (+Z) tipped up to ``pitch_from_vertical`` from +Y,
-    facing ``yaw``; the local X axis then points near ``yaw + roll`` on the ground."""
-    count = len(yaw)
-    pitch = np.full(count, -np.pi / 2 + pitch_from_vertical)
-    return (
-        facing.heading_matrices(yaw)
-        @ axis_rotation(pitch, "X")
-        @ axis_rotation(np.full(count, roll), "Z")
-    )
+def test_a_turn_about_the_vertical_adds_to_the_heading_exactly():
+    rotations = random_rotations(300, seed=3)
+    rotations = rotations[np.abs(twist_angle(rotations, np.array([0.0, 1.0, 0.0]))) < 2.5]  # away from +-pi
+    turn = facing.heading_matrices(np.full(len(rotations), 0.6))
+    # One frame at a time: unwrapping along time would join unrelated random rotations.
+    turned = np.array([facing.heading_angles(r[None])[0] for r in turn @ rotations])
+    own = np.array([facing.heading_angles(r[None])[0] for r in rotations])
+    assert np.abs(np.angle(np.exp(1j * (turned - own - 0.6)))).max() < 1e-12
 
 
-def test_a_vertical_forward_axis_takes_the_heading_from_the_local_x_axis():
+@pytest.mark.parametrize("up", ["y", "z"])
+def test_a_forward_axis_tipped_near_vertical_still_gives_the_yaw(up):
     yaw = np.linspace(-3.0, 3.0, 50)
-    tilt, roll = np.radians(0.5), 0.4  # forward within 1 degree of vertical
-    rotations = pitched_up(yaw, tilt, roll)
-    # The X axis is Ry(yaw) (cos roll, ., sin roll sin pitch) with sin pitch = -cos tilt.
-    expected = yaw + np.arctan2(np.sin(roll) * np.cos(tilt), np.cos(roll))
-    assert np.allclose(facing.heading_angles(rotations), expected, atol=1e-12)
+    tilt = "X"  # a pitch about a level axis, applied after the turn
+    rotations = facing.heading_matrices(yaw, up) @ axis_rotation(np.full(50, np.radians(89.5)), tilt)
+    assert np.allclose(facing.heading_angles(rotations, up), yaw, atol=1e-12)
 
 
-def test_a_forward_axis_more_than_a_degree_from_vertical_sets_the_heading():
-    yaw = np.linspace(-3.0, 3.0, 50)
-    rotations = pitched_up(yaw, np.radians(1.5), roll=0.4)
-    assert np.allclose(facing.heading_angles(rotations), yaw, atol=1e-12)
+def test_the_up_axis_must_be_y_or_z():
+    with pytest.raises(PcaBlendError, match="up axis"):
+        facing.heading_angles(random_rotations(3, seed=4), up="x")
 
 
 # --- clips ------------------------------------------------------------------------------

@@ -75,9 +75,9 @@ def test_the_inputs_themselves_are_never_held():
 def sample_eq9():
     """eq9 of the two sample walks on the base's frames, with the inputs it was made from."""
     root = Path(__file__).resolve().parent.parent / "sample_bvh"
-    pair = prepare_pair(read_bvh(root / "walk_a.bvh"), read_bvh(root / "walk_b.bvh"))
+    pair = prepare_pair(read_bvh(root / "walk_a.bvh"), read_bvh(root / "walk_b.bvh"), space="euler")
     analysis = analyze_pair(pair)
-    a, b = pair.alignment.a_on_base, pair.alignment.b_on_base
+    a, b = pair.a_on_base, pair.b_on_base
     # eq9 is A + B: it uses no components, so n does not matter.
     return evaluate_recipe(parse_recipe("eq9"), analysis, a, b, 0), a, b
 

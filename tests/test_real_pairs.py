@@ -34,7 +34,7 @@ def _finite(figures):
 @pytest.mark.parametrize("recipe", RECIPES)
 def test_every_recipe_runs_under_the_default_alignment_with_finite_figures(real_pair, recipe):
     result, figures = figures_of(real_pair, recipe=recipe)
-    assert result.pair.alignment.mode == "cycle" and not result.pair.alignment.warnings
+    assert result.pair.pairing.mode == "cycle" and not result.pair.pairing.warnings
     assert np.isfinite(result.clip.motion).all()
     assert _finite(figures)
     assert figures["contact_frames"] > 0
@@ -46,15 +46,15 @@ def test_a_recipe_that_gives_back_an_input_measures_zero_to_it(real_pair, recipe
     k = real_pair[0].skeleton.rotation_columns().size
     _, figures = figures_of(real_pair, recipe=recipe, n_components=k, foot_lock=False)
     assert figures[f"geodesic_to_{input_}_deg"] < 1e-6
-    assert figures[f"euler_rms_to_{input_}_deg"] < 1e-9
+    assert figures[f"space_rms_to_{input_}_deg"] < 1e-9
 
 
 def test_eq11s_distance_to_a_is_the_part_of_b_minus_a_outside_the_top_components(real_pair):
     result, figures = figures_of(real_pair, recipe="eq11")
-    alignment, analysis, n = result.pair.alignment, result.analysis, result.n_components
-    outside = (alignment.b_on_base - alignment.a_on_base) @ analysis.eigenvectors[:, n:]
+    pair, analysis, n = result.pair, result.analysis, result.n_components
+    outside = (pair.b_on_base - pair.a_on_base) @ analysis.eigenvectors[:, n:]
     rms = np.degrees(np.sqrt(np.sum(outside**2) / outside.shape[0] / analysis.channel_count))
-    assert figures["euler_rms_to_a_deg"] == pytest.approx(rms, rel=1e-9)
+    assert figures["space_rms_to_a_deg"] == pytest.approx(rms, rel=1e-9)
 
 
 def test_the_base_clips_own_foot_skate_is_small_next_to_a_leg_length_a_second(real_pair):

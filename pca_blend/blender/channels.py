@@ -17,7 +17,8 @@ import bpy
 import numpy as np
 from bpy_extras.io_utils import axis_conversion
 
-from ..core.rotations.euler import euler_to_matrix, make_continuous, matrix_to_euler, unwrap
+from ..core.rotations.continuity import make_continuous
+from ..core.rotations.euler import euler_to_matrix, matrix_to_euler, unwrap
 from ..core.motion.clip import Clip, Skeleton, skeleton_from_dict, skeleton_to_dict
 from ..core.errors import PcaBlendError
 from . import compat

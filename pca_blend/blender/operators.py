@@ -74,9 +74,10 @@ def _run(operator, context, work) -> set[str]:
     return {'FINISHED'}
 
 
-def _report_warnings(operator, pair) -> None:
-    for warning in pair.alignment.warnings:
-        operator.report({'WARNING'}, warning)
+def _report_warnings(operator, pair, notes=None) -> None:
+    """Every line the user should see (fallbacks, skipped stages, repairs) as operator reports."""
+    for note in pair.notes if notes is None else notes:
+        operator.report({'WARNING'}, note)
     if pair.euler_repairs:
         operator.report({'INFO'}, "Euler angles kept continuous near gimbal lock in: "
                                   + ", ".join(pair.euler_repairs))
@@ -164,7 +165,7 @@ class PCABLEND_OT_bake(bpy.types.Operator):
 
         def work(progress):
             obj, result = workflow.bake_scene(context, progress)
-            _report_warnings(self, result.pair)
+            _report_warnings(self, result.pair, result.notes)
             for other in context.view_layer.objects:
                 other.select_set(False)
             obj.select_set(True)

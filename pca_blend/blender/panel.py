@@ -35,6 +35,7 @@ class PCABLEND_PT_main(bpy.types.Panel):
         row.prop(settings, "base", expand=True)
         box.prop(settings, "align")
         box.prop(settings, "align_facing")
+        box.prop(settings, "space")
         box.prop(settings, "frame_count")
         box.operator("pca_blend.analyze", icon='SORTSIZE')
         box.prop(settings, "pick_n_by_sigma")

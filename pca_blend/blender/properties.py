@@ -6,7 +6,8 @@ from bpy.props import (
 )
 
 from ..core.method import analysis
-from ..core.method.blend import DEFAULT_ALIGN
+from ..core.method.pair import DEFAULT_ALIGN
+from ..core.method.spaces import DEFAULT_SPACE
 from ..core.method.recipes import PRESETS, PRESET_DESCRIPTIONS
 
 CUSTOM_RECIPE = "CUSTOM"
@@ -19,6 +20,11 @@ ALIGN_ITEMS = [
     ('resample', "Resample", "Stretch both whole clips onto one timeline"),
     ('cycle', "Gait cycles", "Pair frames by gait phase: cut whole cycles at heel strikes, 60 frames each"),
     ('dtw', "Time warp", "Warp the other clip onto the base clip's timeline (dynamic time warping)"),
+]
+
+SPACE_ITEMS = [
+    ('tangent', "Tangent", "Each joint's rotation relative to its mean rotation (no gimbal lock, no 180° seam)"),
+    ('euler', "Euler", "The Euler channels themselves, as the paper does (breaks down near gimbal lock)"),
 ]
 
 BASE_ITEMS = [
@@ -65,6 +71,8 @@ class PCABLEND_PG_settings(bpy.types.PropertyGroup):
     base: EnumProperty(name="Base", items=BASE_ITEMS, default='B')
     align: EnumProperty(name="Align", items=ALIGN_ITEMS, default=DEFAULT_ALIGN,
                         description="How the frames of the two clips are paired for the analysis")
+    space: EnumProperty(name="Rotation space", items=SPACE_ITEMS, default=DEFAULT_SPACE,
+                        description="The coordinates the PCA sees")
     align_facing: BoolProperty(
         name="Align facing", default=True,
         description="Blend without each clip's heading and give the result the base clip's "
@@ -147,7 +155,8 @@ def recipe_text(settings: PCABLEND_PG_settings) -> str:
 
 def current_analysis_key(settings: PCABLEND_PG_settings) -> str:
     names = [o.name if o else "" for o in (settings.source_a, settings.source_b)]
-    return f"{names[0]}|{names[1]}|{settings.base}|{settings.frame_count}|{settings.align}|{settings.align_facing}"
+    return (f"{names[0]}|{names[1]}|{settings.base}|{settings.frame_count}|{settings.align}|{settings.align_facing}"
+            f"|{settings.space}")
 
 
 classes = (PCABLEND_PG_eigenvalue, PCABLEND_PG_settings)

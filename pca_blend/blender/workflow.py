@@ -15,6 +15,7 @@ def blend_settings(settings) -> BlendSettings:
     return BlendSettings(
         recipe=properties.recipe_text(settings), base=settings.base.lower(),
         frame_count=settings.frame_count or None, align=settings.align, align_facing=settings.align_facing,
+        space=settings.space,
         n_components=None if by_sigma else settings.n_components,
         sigma=settings.sigma_target if by_sigma else None,
         **properties.cleanup_settings(settings),
@@ -35,7 +36,8 @@ def store_analysis(settings, analysis) -> None:
 
 def analyze_scene(settings, progress=None):
     """Extract both sources' actions, pair them and fit the PCA; the eigenvalues are kept."""
-    from ..core.method.blend import analyze_pair, prepare_pair
+    from ..core.method.blend import analyze_pair
+    from ..core.method.pair import prepare_pair
 
     progress = progress or (lambda fraction, text: None)
     progress(0.1, "extract")
@@ -44,7 +46,7 @@ def analyze_scene(settings, progress=None):
     progress(0.5, "analyze")
     chosen = blend_settings(settings)
     pair = prepare_pair(clip_a, clip_b, base=chosen.base, frame_count=chosen.frame_count,
-                        align=chosen.align, align_facing=chosen.align_facing)
+                        align=chosen.align, align_facing=chosen.align_facing, space=chosen.space)
     analysis = analyze_pair(pair)
     store_analysis(settings, analysis)
     return pair, analysis

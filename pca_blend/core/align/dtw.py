@@ -372,3 +372,18 @@ def _smooth_positions(positions: np.ndarray, radius: int) -> np.ndarray:
     smoothed = (sums[width:] - sums[:-width]) / width
     smoothed[0], smoothed[-1] = positions[0], positions[-1]  # exact despite rounding
     return smoothed
+
+
+def rotation_features(rotations: np.ndarray, angles: np.ndarray | None = None) -> np.ndarray:
+    """(F, 9 J + 2 K1) features of poses: the entries of (F, J, 3, 3) joint rotations, then
+    cos and sin of (F, K1) lone angle channels.
+
+    The Euclidean distance of two rotations' entries is the chordal distance
+    ``2 sqrt(2) |sin(angle / 2)|``: it depends on the rotation only, not on the Euler angles
+    that describe it, so gimbal lock and whole turns change nothing.
+    """
+    rotations = np.asarray(rotations, dtype=float)
+    parts = [rotations.reshape(rotations.shape[0], -1)]
+    if angles is not None and np.size(angles):
+        parts.append(pose_features(np.asarray(angles, dtype=float)))
+    return np.concatenate(parts, axis=1)

@@ -1,212 +1,244 @@
-"""Time alignment: which frames of the two clips the analysis pairs, and where on the other
-clip each of the base clip's own frames falls.
+"""Time alignment: which frames of the two clips the analysis pairs, and which frame of the
+other clip each of the base clip's own frames meets.
 
-Whatever the mode, alignment only pairs frames. The PCA is fitted to the paired frames
-(`a_fit`, `b_fit`), and the blend is then evaluated on the base clip's own frames, each with
-the other clip sampled at its paired time, so the result keeps the base's frame time,
-duration and root path. Times are in seconds, so clips of different frame rates align.
+Alignment only pairs frames, as fractional frame positions in each clip; it never samples
+values, so every rotation space interpolates in its own way (angles linearly, rotations by
+slerp). The PCA is fitted to the frames at ``fit_a`` and ``fit_b``; the blend is evaluated on
+the base clip's own frames, each with the other clip at ``other_positions``, so the result
+keeps the base's frame time, duration and root path. Times are in seconds, so clips of
+different frame rates align.
 
-- ``resample``: both clips' whole durations are stretched onto one another (the paper's
-  simple case) and resampled to a common frame count for the fit.
-- ``cycle``: gait cycles found from foot contacts are cut from each clip and every cycle
-  is time-normalised to a fixed frame count (60, as in the paper); frames pair by gait phase.
+- ``resample``: both clips' whole durations stretched onto one another (the paper's simple
+  case), resampled to a common frame count for the fit.
+- ``cycle``: gait cycles found from foot contacts are cut from each clip and every cycle is
+  time-normalised to a fixed frame count (60, as in the paper); frames pair by gait phase.
 - ``dtw``: dynamic time warping of the other clip onto the base clip's timeline.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..motion.clip import Clip
 from ..errors import PcaBlendError
-from ..motion.timing import resample
 
 ALIGN_MODES = ("resample", "cycle", "dtw")
 CYCLE_FRAMES = 60  # the paper time-normalises each gait cycle to 60 frames
 
 
 @dataclass(frozen=True)
-class Alignment:
-    """The frames of A and B that the analysis pairs, and the base's frames paired with the other's."""
+class Timeline:
+    """What alignment needs to know of one clip; the costly parts are computed on demand."""
+
+    label: str  # 'A' or 'B'
+    where: str  # the file (or name) for messages
+    frame_count: int
+    frame_time: float
+    cycles: Callable[[], object] = lambda: None  # -> gait.cycles.GaitCycles or None
+    features: Callable[[], np.ndarray] = lambda: np.zeros((0, 0))  # -> (F, D) pose features for dtw
+    cyclic: bool = False  # set by cycle mode: the clip is a loop, positions wrap round
+
+
+@dataclass(frozen=True)
+class Pairing:
+    """Frames of A and B the analysis pairs, and the other clip's frame for each base frame.
+
+    Positions are fractional frames of each clip's own; where a clip is cyclic they may run
+    past its last frame and wrap round (its last frame runs into its first).
+    """
 
     mode: str  # the mode used (after any fallback)
-    a_fit: np.ndarray  # (N_a, K) rotations of A the PCA is fitted to
-    b_fit: np.ndarray  # (N_b, K) rotations of B, lined up with A's columns
-    a_on_base: np.ndarray  # (F_base, K) A on the base clip's frames
-    b_on_base: np.ndarray  # (F_base, K) B on the base clip's frames
-    other_times: np.ndarray  # (F_base,) seconds in the other clip paired with each base frame
+    base: str  # 'a' or 'b'
+    fit_a: np.ndarray  # (N,) positions in A of the frames the PCA is fitted to
+    fit_b: np.ndarray  # (N,) positions in B, paired with fit_a row by row
+    other_positions: np.ndarray  # (F_base,) positions in the other clip, one per base frame
+    other_times: np.ndarray  # (F_base,) the same in seconds (inside the clip)
+    cyclic_a: bool = False
+    cyclic_b: bool = False
     warnings: tuple[str, ...] = ()
     details: dict = field(default_factory=dict)
 
     @property
     def frame_count(self) -> int:
-        """Frames per clip in the analysis (A's, where the two differ)."""
-        return int(self.a_fit.shape[0])
+        """Frames per clip in the analysis."""
+        return int(self.fit_a.shape[0])
+
+    @property
+    def cyclic_other(self) -> bool:
+        return self.cyclic_b if self.base == "a" else self.cyclic_a
 
 
-def sample_frames(values: np.ndarray, positions: np.ndarray) -> np.ndarray:
-    """Rows of `values` (F, C) at fractional frame positions, linearly, clamped to the ends."""
+def sample_frames(values: np.ndarray, positions: np.ndarray, *, cyclic: bool = False) -> np.ndarray:
+    """Rows of ``values`` (F, ...) at fractional frame positions, linearly; clamped to the
+    ends, or with ``cyclic`` taken modulo F (the last row then runs into the first)."""
     values = np.asarray(values, dtype=float)
-    positions = np.clip(np.asarray(positions, dtype=float), 0.0, values.shape[0] - 1)
-    low = np.floor(positions).astype(int)
-    high = np.minimum(low + 1, values.shape[0] - 1)
-    weight = (positions - low)[:, None]
+    frame_count = values.shape[0]
+    positions = np.asarray(positions, dtype=float)
+    if cyclic:
+        positions = np.mod(positions, frame_count)
+        low = np.minimum(np.floor(positions).astype(int), frame_count - 1)
+        high = (low + 1) % frame_count
+    else:
+        positions = np.clip(positions, 0.0, frame_count - 1)
+        low = np.floor(positions).astype(int)
+        high = np.minimum(low + 1, frame_count - 1)
+    weight = (positions - low).reshape((-1,) + (1,) * (values.ndim - 1))
     return values[low] * (1.0 - weight) + values[high] * weight
 
 
-def _on_base(base: str, base_rotations: np.ndarray, other_sampled: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    return (base_rotations, other_sampled) if base == "a" else (other_sampled, base_rotations)
+def _ordered(base: str, a, b):
+    """(base's, other's) of a pair of per-clip things."""
+    return (a, b) if base == "a" else (b, a)
 
 
-def align_resample(clip_a: Clip, clip_b: Clip, a: np.ndarray, b: np.ndarray, base: str,
-                   frame_count: int | None) -> Alignment:
+def _seconds(positions: np.ndarray, clip: Timeline, cyclic: bool) -> np.ndarray:
+    if cyclic:
+        positions = np.mod(positions, clip.frame_count)
+    return positions * clip.frame_time
+
+
+def _stretch(count: int, frame_count: int) -> np.ndarray:
+    """``count`` positions evenly from the first frame to the last."""
+    return np.linspace(0.0, frame_count - 1.0, count) if count > 1 else np.zeros(count)
+
+
+def align_resample(a: Timeline, b: Timeline, base: str, frame_count: int | None) -> Pairing:
     """Both clips' whole durations on one normalised timeline."""
-    base_clip, other_clip = (clip_a, clip_b) if base == "a" else (clip_b, clip_a)
-    base_rot, other_rot = (a, b) if base == "a" else (b, a)
+    base_clip, other_clip = _ordered(base, a, b)
     count = base_clip.frame_count if frame_count is None else frame_count
-    fraction = np.linspace(0.0, 1.0, base_clip.frame_count) if base_clip.frame_count > 1 else np.zeros(1)
-    other_positions = fraction * (other_clip.frame_count - 1)
-    a_on_base, b_on_base = _on_base(base, base_rot, sample_frames(other_rot, other_positions))
-    return Alignment("resample", resample(a, count), resample(b, count), a_on_base, b_on_base,
-                     other_positions * other_clip.frame_time)
+    other_positions = np.linspace(0.0, other_clip.frame_count - 1.0, base_clip.frame_count)
+    return Pairing("resample", base, _stretch(count, a.frame_count), _stretch(count, b.frame_count),
+                   other_positions, other_positions * other_clip.frame_time)
 
 
-def _normalised_cycles(rotations: np.ndarray, boundaries: np.ndarray, frames_per_cycle: int) -> np.ndarray:
-    """Each whole cycle resampled to `frames_per_cycle` frames (the last frame of a cycle is the
-    next one's first, so it is left out), stacked."""
-    pieces = []
-    for start, end in zip(boundaries[:-1], boundaries[1:]):
-        positions = start + (end - start) * np.arange(frames_per_cycle) / frames_per_cycle
-        pieces.append(sample_frames(_looped(rotations), positions))
-    return np.concatenate(pieces, axis=0)
+def _normalised_cycles(boundaries: np.ndarray, frames_per_cycle: int) -> np.ndarray:
+    """Positions of each whole cycle resampled to ``frames_per_cycle`` frames (a cycle's last
+    frame is the next one's first, so it is left out), one cycle after another."""
+    steps = np.arange(frames_per_cycle) / frames_per_cycle
+    return np.concatenate([start + (end - start) * steps for start, end in zip(boundaries[:-1], boundaries[1:])])
 
 
 def _central_cycles(boundaries: np.ndarray, count: int) -> np.ndarray:
-    """The boundaries of the `count` consecutive cycles in the middle of a clip's cycles."""
+    """The boundaries of the ``count`` consecutive cycles in the middle of a clip's cycles."""
     boundaries = np.asarray(boundaries, dtype=float)
     start = (len(boundaries) - 1 - count) // 2
     return boundaries[start:start + count + 1]
 
 
-def _looped(rotations: np.ndarray) -> np.ndarray:
-    # Cycles of a looping clip may run past its last frame into its start again.
-    return np.concatenate([rotations, rotations, rotations[:1]], axis=0)
-
-
-def _fallback(clip_a: Clip, clip_b: Clip, a: np.ndarray, b: np.ndarray, base: str, frame_count: int | None,
-              requested: str, reason: str) -> Alignment:
+def _fallback(a: Timeline, b: Timeline, base: str, frame_count: int | None, requested: str,
+              reason: str) -> Pairing:
     """`resample`, with a warning saying why the requested mode could not pair the clips."""
-    fallback = align_resample(clip_a, clip_b, a, b, base, frame_count)
+    fallback = align_resample(a, b, base, frame_count)
     warning = f"{reason}; aligned by resampling the whole clips instead"
-    return Alignment(fallback.mode, fallback.a_fit, fallback.b_fit, fallback.a_on_base, fallback.b_on_base,
-                     fallback.other_times, (warning,), {"requested": requested})
+    return Pairing(fallback.mode, base, fallback.fit_a, fallback.fit_b, fallback.other_positions,
+                   fallback.other_times, warnings=(warning,), details={"requested": requested})
 
 
-def _paired_positions(base_cycles, base_frame_count: int, other_cycles, other_frame_count: int) -> np.ndarray:
+def _monotone_positions(base_cycles, base_count: int, other_cycles, other_count: int) -> np.ndarray:
+    """For each base frame, a frame of a clip that does not loop, never going back in time.
+
+    As many whole cycles as both have pair one to one (the base's central ones with the
+    other's central ones), heel strike with heel strike and linearly in between; the base's
+    frames before and after those cycles pair with the other's frames before and after its
+    own, stretched. So the paired time only runs forwards, whichever clip has more cycles.
+    """
+    frames = np.arange(base_count, dtype=float)
+    # The base's heel strikes inside its own frames (a loop's last boundary lies one loop on).
+    strikes = np.asarray(base_cycles.boundaries, dtype=float)
+    strikes = strikes[strikes <= base_count - 1]
+    used = min(len(strikes) - 1, other_cycles.count)
+    if used < 1:
+        return frames / max(base_count - 1, 1) * (other_count - 1)
+    first = (len(strikes) - 1 - used) // 2
+    base_knots = strikes[first:first + used + 1]
+    start = (other_cycles.count - used) // 2
+    other_knots = np.asarray(other_cycles.boundaries[start:start + used + 1], dtype=float)
+    base_knots = np.concatenate([[0.0], base_knots, [base_count - 1.0]])
+    other_knots = np.concatenate([[0.0], other_knots, [other_count - 1.0]])
+    keep = np.concatenate([[True], np.diff(base_knots) > 0.0])  # a strike on the first or last frame
+    return np.clip(np.interp(frames, base_knots[keep], other_knots[keep]), 0.0, other_count - 1.0)
+
+
+def _paired_positions(base_cycles, base_count: int, other_cycles, other_count: int) -> np.ndarray:
     """For each base frame, the other clip's frame at the same gait phase.
 
-    Inside the base's cycles, cycle k pairs with the other's cycle k (wrapping round when
-    the base has more). A clip that starts and stops (not a loop) also has a lead-in before
-    its first heel strike and a lead-out after its last: those pair with the other clip's
-    lead-in and lead-out, stretched linearly, so standing pairs with standing rather than
-    with a step.
+    A looping other clip is read round and round: base cycle k pairs with its cycle k modulo
+    its count. Otherwise see `_monotone_positions`.
     """
     from ..gait.cycles import frame_at_phase, phase_of_frames
 
-    phase = phase_of_frames(base_cycles, base_frame_count)
-    positions = np.asarray(frame_at_phase(other_cycles, np.mod(phase, other_cycles.count)
-                                          if not other_cycles.cyclic else phase), dtype=float)
-    inside = (phase >= 0) & (phase <= base_cycles.count)
-    positions = np.where(inside & (phase == base_cycles.count) & ~other_cycles.cyclic,
-                         other_cycles.boundaries[min(base_cycles.count, other_cycles.count)], positions)
-    if base_cycles.cyclic or other_cycles.cyclic:
-        return positions
-    frames = np.arange(base_frame_count, dtype=float)
-    base_first, base_last = float(base_cycles.boundaries[0]), float(base_cycles.boundaries[-1])
-    other_first, other_last = float(other_cycles.boundaries[0]), float(other_cycles.boundaries[-1])
-    if base_first > 0:
-        positions = np.where(frames < base_first, frames / base_first * other_first, positions)
-    if base_last < base_frame_count - 1:
-        fraction = (frames - base_last) / (base_frame_count - 1 - base_last)
-        positions = np.where(frames > base_last,
-                             other_last + fraction * (other_frame_count - 1 - other_last), positions)
-    return positions
+    if not other_cycles.cyclic:
+        return _monotone_positions(base_cycles, base_count, other_cycles, other_count)
+    phase = phase_of_frames(base_cycles, base_count)
+    return np.asarray(frame_at_phase(other_cycles, np.mod(phase, other_cycles.count)), dtype=float)
 
 
-def align_cycle(clip_a: Clip, clip_b: Clip, a: np.ndarray, b: np.ndarray, base: str,
-                frame_count: int | None) -> Alignment:
+def align_cycle(a: Timeline, b: Timeline, base: str, frame_count: int | None) -> Pairing:
     """Frames paired by gait phase; each whole cycle time-normalised for the fit."""
-    from ..gait.cycles import find_cycles
 
-    def cycles_of(clip: Clip, label: str):
+    def cycles_of(clip: Timeline):
         try:
-            cycles = find_cycles(clip)
+            cycles = clip.cycles()
         except PcaBlendError as error:  # e.g. no feet to find contacts with
-            return None, f"{label} ({clip.source or clip.name}): {error}"
-        return cycles, None if cycles is not None else f"{label} ({clip.source or clip.name})"
+            return None, f"{clip.label} ({clip.where}): {error}"
+        return cycles, None if cycles is not None else f"{clip.label} ({clip.where})"
 
-    (cycles_a, missing_a), (cycles_b, missing_b) = cycles_of(clip_a, "A"), cycles_of(clip_b, "B")
+    (cycles_a, missing_a), (cycles_b, missing_b) = cycles_of(a), cycles_of(b)
     missing = [m for m in (missing_a, missing_b) if m]
     if missing:
-        return _fallback(clip_a, clip_b, a, b, base, frame_count, "cycle",
-                         f"no whole gait cycle found in {' and '.join(missing)}")
+        return _fallback(a, b, base, frame_count, "cycle", f"no whole gait cycle found in {' and '.join(missing)}")
     frames_per_cycle = CYCLE_FRAMES if frame_count is None else frame_count
     # METHOD.md: both clips enter the analysis with one frame count, so each gives as many
     # cycles as the other has (its most central ones).
     used = min(cycles_a.count, cycles_b.count)
-    base_clip, other_clip = (clip_a, clip_b) if base == "a" else (clip_b, clip_a)
-    base_cycles, other_cycles = (cycles_a, cycles_b) if base == "a" else (cycles_b, cycles_a)
-    base_rot, other_rot = (a, b) if base == "a" else (b, a)
-
+    base_clip, other_clip = _ordered(base, a, b)
+    base_cycles, other_cycles = _ordered(base, cycles_a, cycles_b)
     other_positions = _paired_positions(base_cycles, base_clip.frame_count, other_cycles, other_clip.frame_count)
-    # A looping clip's phase may fall past its last frame: continue from its start.
-    looped_positions = np.mod(other_positions, other_clip.frame_count) if other_cycles.cyclic else other_positions
-    other_sampled = sample_frames(_looped(other_rot) if other_cycles.cyclic else other_rot, looped_positions)
-    a_on_base, b_on_base = _on_base(base, base_rot, other_sampled)
     details = {
         "cycles_a": int(cycles_a.count), "cycles_b": int(cycles_b.count),
         "cyclic_a": bool(cycles_a.cyclic), "cyclic_b": bool(cycles_b.cyclic),
         "cycles_used": used,
         "frames_per_cycle": frames_per_cycle,
-        "cycle_seconds_a": float(np.mean(np.diff(cycles_a.boundaries)) * clip_a.frame_time),
-        "cycle_seconds_b": float(np.mean(np.diff(cycles_b.boundaries)) * clip_b.frame_time),
+        "cycle_seconds_a": float(np.mean(np.diff(cycles_a.boundaries)) * a.frame_time),
+        "cycle_seconds_b": float(np.mean(np.diff(cycles_b.boundaries)) * b.frame_time),
     }
-    return Alignment(
-        "cycle",
-        _normalised_cycles(a, _central_cycles(cycles_a.boundaries, used), frames_per_cycle),
-        _normalised_cycles(b, _central_cycles(cycles_b.boundaries, used), frames_per_cycle),
-        a_on_base, b_on_base, looped_positions * other_clip.frame_time, (), details,
+    return Pairing(
+        "cycle", base,
+        _normalised_cycles(_central_cycles(cycles_a.boundaries, used), frames_per_cycle),
+        _normalised_cycles(_central_cycles(cycles_b.boundaries, used), frames_per_cycle),
+        other_positions, _seconds(other_positions, other_clip, other_cycles.cyclic),
+        cyclic_a=bool(cycles_a.cyclic), cyclic_b=bool(cycles_b.cyclic), details=details,
     )
 
 
-def align_dtw(clip_a: Clip, clip_b: Clip, a: np.ndarray, b: np.ndarray, base: str,
-              frame_count: int | None) -> Alignment:
+def align_dtw(a: Timeline, b: Timeline, base: str, frame_count: int | None) -> Pairing:
     """The other clip warped onto the base clip's timeline by dynamic time warping."""
-    from ..align.dtw import pose_features, warp_times
+    from .dtw import warp_times
 
-    base_clip, other_clip = (clip_a, clip_b) if base == "a" else (clip_b, clip_a)
-    base_rot, other_rot = (a, b) if base == "a" else (b, a)
+    base_clip, other_clip = _ordered(base, a, b)
     base_times = np.arange(base_clip.frame_count) * base_clip.frame_time
     other_times = np.arange(other_clip.frame_count) * other_clip.frame_time
     try:
-        paired = warp_times(base_times, pose_features(base_rot), other_times, pose_features(other_rot))
+        paired = warp_times(base_times, base_clip.features(), other_times, other_clip.features())
     except PcaBlendError as error:  # e.g. one clip more than twice as long: the slope bound forbids it
-        return _fallback(clip_a, clip_b, a, b, base, frame_count, "dtw",
-                         f"no time warp within the slope bound: {error}")
-    other_sampled = sample_frames(other_rot, paired / other_clip.frame_time)
-    a_on_base, b_on_base = _on_base(base, base_rot, other_sampled)
+        return _fallback(a, b, base, frame_count, "dtw",
+                         f"no time warp within the slope bound: {error}; to blend such clips, trim the "
+                         "longer one or choose --align cycle")
+    other_positions = paired / other_clip.frame_time
     count = base_clip.frame_count if frame_count is None else frame_count
-    return Alignment("dtw", resample(a_on_base, count), resample(b_on_base, count), a_on_base, b_on_base, paired)
+    base_fit = _stretch(count, base_clip.frame_count)
+    other_fit = np.interp(base_fit, np.arange(base_clip.frame_count, dtype=float), other_positions)
+    fit_a, fit_b = _ordered(base, base_fit, other_fit)
+    return Pairing("dtw", base, fit_a, fit_b, other_positions, paired)
 
 
 ALIGNERS = {"resample": align_resample, "cycle": align_cycle, "dtw": align_dtw}
 
 
-def align(mode: str, clip_a: Clip, clip_b: Clip, a: np.ndarray, b: np.ndarray, base: str,
-          frame_count: int | None) -> Alignment:
-    """Pair the clips' frames by `mode` (one of ALIGN_MODES)."""
+def align(mode: str, a: Timeline, b: Timeline, base: str, frame_count: int | None) -> Pairing:
+    """Pair the clips' frames by ``mode`` (one of ALIGN_MODES)."""
     if mode not in ALIGNERS:
         raise PcaBlendError(f"unknown alignment mode {mode!r}; choose from {', '.join(ALIGN_MODES)}")
-    return ALIGNERS[mode](clip_a, clip_b, a, b, base, frame_count)
+    return ALIGNERS[mode](a, b, base, frame_count)

@@ -46,16 +46,22 @@ def input_ranges(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.minimum(a.min(axis=0), b.min(axis=0)), np.maximum(a.max(axis=0), b.max(axis=0))
 
 
-def clamp_to_inputs(values: np.ndarray, a: np.ndarray, b: np.ndarray, widen_deg: float) -> ClampResult:
+def clamp_to_inputs(values: np.ndarray, a: np.ndarray, b: np.ndarray, widen_deg: float,
+                    basis: np.ndarray | None = None) -> ClampResult:
     """``values`` (F, K) with each channel held within the inputs' range widened by ``widen_deg``.
 
-    Values inside [min - widen, max + widen] are returned exactly as given; values outside
-    are moved onto the nearer bound and counted.
+    With ``basis`` (K, K, orthonormal columns) the coordinates along its columns are held
+    instead (e.g. each joint's principal axes). Values inside [min - widen, max + widen] are
+    returned exactly as given; values outside are moved onto the nearer bound and counted.
     """
     widen_deg = float(widen_deg)
     if not (math.isfinite(widen_deg) and widen_deg >= 0.0):
         raise PcaBlendError(f"joint-range widening must be 0 degrees or more, got {widen_deg:g}")
     values = _as_channels(values, "the clamped channels")
+    original = values
+    if basis is not None:
+        basis = np.asarray(basis, dtype=float)
+        values, a, b = values @ basis, np.asarray(a, dtype=float) @ basis, np.asarray(b, dtype=float) @ basis
     low, high = input_ranges(a, b)
     if values.shape[1] != low.shape[0]:
         raise PcaBlendError(
@@ -65,4 +71,7 @@ def clamp_to_inputs(values: np.ndarray, a: np.ndarray, b: np.ndarray, widen_deg:
     low, high = low - widen, high + widen
     outside = (values < low) | (values > high)
     per_channel = np.count_nonzero(outside, axis=0)
-    return ClampResult(np.clip(values, low, high), int(per_channel.sum()), per_channel)
+    clamped = np.clip(values, low, high)
+    if basis is not None:  # only what moved changes, so values inside stay exactly as given
+        clamped = original + (clamped - values) @ basis.T
+    return ClampResult(clamped, int(per_channel.sum()), per_channel)

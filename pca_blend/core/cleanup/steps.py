@@ -41,19 +41,21 @@ class Cleanup:
 
 
 def clean_up(rotations: np.ndarray, raw: Clip, rebuild: Callable[[np.ndarray], Clip],
-             input_ranges: tuple[np.ndarray, np.ndarray], base_clip: Clip, settings: CleanupSettings) -> Cleanup:
+             input_ranges: tuple[np.ndarray, np.ndarray], base_clip: Clip, settings: CleanupSettings,
+             limit_basis: np.ndarray | None = None) -> Cleanup:
     """Apply the clean-up that `settings` ask for to the blend (`rotations` made `raw`).
 
     ``rebuild`` turns cleaned rotations back into a clip as `raw` was made; ``input_ranges``
     are all of A's and B's rotations as analysed, whose range the joint limits keep to;
-    ``base_clip`` says where the feet stand.
+    ``base_clip`` says where the feet stand; ``limit_basis`` (K, K) the axes the joint limits
+    hold (None: each channel).
     """
     clamp_held = jerk_before = jerk_after = None
     cleaned = rotations
     if settings.clamp_deg is not None:
         from .limits import clamp_to_inputs
 
-        clamped = clamp_to_inputs(cleaned, *input_ranges, settings.clamp_deg)
+        clamped = clamp_to_inputs(cleaned, *input_ranges, settings.clamp_deg, limit_basis)
         cleaned, clamp_held = clamped.values, int(clamped.held)
     frame_time = base_clip.frame_time
     if settings.smooth_hz is not None:

@@ -183,7 +183,7 @@ def preview_svg(result: BlendResult, *, every: float | None = None, figures: int
     # The result has the base's root path and heading: drawn in the base's frame and on its
     # floor, so that feet which float or sink show as such.
     result_poses = side_view(blended.points, blended.root, base.headings, base_forward, base_ground)[frames]
-    other_times = np.asarray(pair.alignment.other_times, dtype=float)[frames]
+    other_times = np.asarray(pair.pairing.other_times, dtype=float)[frames]
     other_poses = _at_frames(other_poses, other_times / other_clip.frame_time)
 
     pose_a, pose_b = (base_poses, other_poses) if pair.base == "a" else (other_poses, base_poses)

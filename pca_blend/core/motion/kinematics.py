@@ -8,6 +8,34 @@ from ..rotations.euler import axis_rotation
 from ..motion.clip import POSITION_CHANNELS, ROTATION_CHANNELS, Clip
 
 
+def local_rotations(clip: Clip, index: int, motion: np.ndarray | None = None) -> np.ndarray:
+    """(F, 3, 3) a joint's local rotation from its rotation channels, composed in file order
+    (R = R_c0 @ R_c1 @ R_c2, column vectors); the identity for a joint without any.
+    ``motion`` (F, C) replaces the clip's own channel values."""
+    motion = clip.motion if motion is None else motion
+    joint = clip.skeleton.joints[index]
+    local = np.broadcast_to(np.eye(3), (motion.shape[0], 3, 3)).copy()
+    for column, channel in zip(clip.skeleton.channel_columns(index), joint.channels):
+        if channel in ROTATION_CHANNELS:
+            local = local @ axis_rotation(motion[:, column], channel[0])
+    return local
+
+
+def parent_orientations(clip: Clip, index: int, motion: np.ndarray | None = None) -> np.ndarray:
+    """(F, 3, 3) the global orientation of a joint's parent: the product of its ancestors'
+    local rotations, top joint first (the identity for a top joint)."""
+    motion = clip.motion if motion is None else motion
+    chain = []
+    parent = clip.skeleton.joints[index].parent
+    while parent >= 0:
+        chain.append(parent)
+        parent = clip.skeleton.joints[parent].parent
+    orientation = np.broadcast_to(np.eye(3), (motion.shape[0], 3, 3)).copy()
+    for joint in reversed(chain):
+        orientation = orientation @ local_rotations(clip, joint, motion)
+    return orientation
+
+
 def joint_transforms(clip: Clip) -> tuple[np.ndarray, np.ndarray]:
     """Global positions (F, J, 3) and orientations (F, J, 3, 3) of every joint.
 
@@ -23,13 +51,10 @@ def joint_transforms(clip: Clip) -> tuple[np.ndarray, np.ndarray]:
     # Joints come in file (depth-first) order, so a parent is always done before its children.
     for index, joint in enumerate(joints):
         translation = np.broadcast_to(np.asarray(joint.offset, dtype=float), (frame_count, 3)).copy()
-        local = np.broadcast_to(np.eye(3), (frame_count, 3, 3)).copy()
         for column, channel in zip(clip.skeleton.channel_columns(index), joint.channels):
-            values = clip.motion[:, column]
             if channel in POSITION_CHANNELS:
-                translation[:, POSITION_CHANNELS.index(channel)] = values
-            elif channel in ROTATION_CHANNELS:
-                local = local @ axis_rotation(values, channel[0])
+                translation[:, POSITION_CHANNELS.index(channel)] = clip.motion[:, column]
+        local = local_rotations(clip, index)
         if joint.parent < 0:
             positions[:, index] = translation
             orientations[:, index] = local

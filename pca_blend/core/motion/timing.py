@@ -46,7 +46,7 @@ def resample_clip(clip: Clip, frame_count: int) -> Clip:
     """``clip`` with every channel resampled to ``frame_count`` frames (see ``resample``).
 
     Rotation channels are interpolated as plain numbers, so the caller unwraps them first
-    (``angles.unwrap`` or ``angles.make_continuous``); otherwise a jump from +180 to -180
+    (``euler.unwrap`` or ``continuity.make_continuous``); otherwise a jump from +180 to -180
     degrees is interpolated through 0. The frame time keeps the time from the first to the
     last frame (``resampled_frame_time``), so the clip plays at the same speed.
     """

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..rotations.euler import TAU, align_branch, make_continuous, unwrap
+from .euler import TAU, align_branch, check_order, matrix_to_euler, nearest_branch, twin_triples, unwrap, wrap
 from ..errors import PcaBlendError
 
 # (joint name, rotation order in file order, indices into the rotation-column space)
@@ -33,12 +33,37 @@ class EulerRepair:
         return bool(self.frames)
 
 
-def twin_triples(angles: np.ndarray) -> np.ndarray:
-    """(..., 3) the other Euler triples of the same rotations: (a0 + pi, pi - a1, a2 + pi)."""
+def make_continuous(angles: np.ndarray, order: str) -> np.ndarray:
+    """Euler triples (F, 3) or (F, J, 3), file order, made continuous along time (axis 0).
+
+    Each frame is taken as either its own triple (a0, a1, a2) or the equivalent
+    (a0 + pi, pi - a1, a2 + pi) (same rotation), each channel on its 2*pi branch nearest the
+    previous frame, whichever lies closer to the previous frame. The first frame is kept.
+
+    That greedy choice looks sequential, but it is not: with each channel on its nearest
+    branch, a frame that takes the same kind of triple as the frame before (own after own,
+    twin after twin) lies the same distance from it either way, and so does one that
+    switches. So each frame switches kind exactly when switching is the shorter step (a tie
+    keeps the kind), and the kinds follow from a running count of switches.
+    """
     angles = np.asarray(angles, dtype=float)
-    twins = angles + np.array([np.pi, 0.0, np.pi])
-    twins[..., 1] = np.pi - angles[..., 1]
-    return twins
+    check_order(order)
+    if angles.ndim < 2 or angles.shape[-1] != 3:
+        raise PcaBlendError(f"make_continuous needs angles of shape (F, 3) or (F, J, 3), got {angles.shape}")
+    twins = twin_triples(angles)
+    if angles.shape[0] < 2:
+        return angles.copy()
+    step = angles[1:] - angles[:-1]
+    first = np.abs(wrap(step[..., 0]))  # in [0, pi]; the twin's step there is pi minus it
+    last = np.abs(wrap(step[..., 2]))
+    middle_same = wrap(step[..., 1])  # own after own, and twin after twin
+    middle_switch = wrap(np.pi - angles[1:, ..., 1] - angles[:-1, ..., 1])  # own <-> twin
+    stay = first**2 + middle_same**2 + last**2
+    switch = (np.pi - first) ** 2 + middle_switch**2 + (np.pi - last) ** 2
+    takes_twin = np.cumsum(switch < stay, axis=0) % 2 == 1
+    chosen = angles.copy()
+    chosen[1:] = np.where(takes_twin[..., None], twins[1:], angles[1:])
+    return unwrap(chosen, axis=0)  # each channel on the branch nearest the frame before
 
 
 def match_branch(reference: np.ndarray, other: np.ndarray) -> tuple[np.ndarray, bool]:
@@ -53,10 +78,22 @@ def match_branch(reference: np.ndarray, other: np.ndarray) -> tuple[np.ndarray, 
     target = reference.mean(axis=0)
     candidates = []
     for triples in (other, twin_triples(other)):
-        shifted = triples + TAU * np.round((target - triples.mean(axis=0)) / TAU)
+        mean = triples.mean(axis=0)
+        shifted = triples + (nearest_branch(mean, target) - mean)
         candidates.append((float(np.sum((target - shifted.mean(axis=0)) ** 2)), shifted))
     flipped = candidates[1][0] < candidates[0][0]
     return candidates[int(flipped)][1], bool(flipped)
+
+
+def nearest_triples(matrices: np.ndarray, order: str, reference: np.ndarray) -> np.ndarray:
+    """Euler triples (..., 3) of ``matrices`` nearest ``reference`` (..., 3), element by element:
+    of the principal triple and its twin, each channel moved by whole turns to the reference,
+    the one that lies closer."""
+    own = matrix_to_euler(matrices, order)
+    own = nearest_branch(own, reference)
+    twin = nearest_branch(twin_triples(own), reference)
+    closer_twin = np.sum((twin - reference) ** 2, axis=-1) < np.sum((own - reference) ** 2, axis=-1)
+    return np.where(closer_twin[..., None], twin, own)
 
 
 def _twin_frames(chosen: np.ndarray, given: np.ndarray) -> np.ndarray:

@@ -32,6 +32,12 @@ def _axis_indices(order: str) -> tuple[int, int, int]:
     return i, j, k
 
 
+def check_order(order: str) -> str:
+    """``order`` in upper case if it is a permutation of 'XYZ'; PcaBlendError otherwise."""
+    _axis_indices(order)
+    return order.upper()
+
+
 def _parity(i: int, j: int, k: int) -> float:
     """+1 for the cyclic orders XYZ, YZX, ZXY; -1 for the others."""
     return 1.0 if (j - i) % 3 == 1 else -1.0
@@ -176,81 +182,29 @@ def align_branch(reference: np.ndarray, other: np.ndarray) -> np.ndarray:
             f"cannot align angle channels of shapes {reference.shape} and {other.shape}: "
             "the channel counts differ"
         )
-    turns = np.round((reference.mean(axis=0) - other.mean(axis=0)) / TAU)
-    return other + TAU * turns
+    mean = other.mean(axis=0)
+    return other + (nearest_branch(mean, reference.mean(axis=0)) - mean)
 
 
-# Mean resultant length above which a channel's angles cluster on the circle. A steady spin
-# through more than one turn stays below 2 / (3 pi) ~ 0.21 (the most, at one and a half turns).
-CONCENTRATED = 0.25
-
-
-def recentre_drifting(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Channels that unwrapping has let drift by whole turns, put back around their mean.
-
-    A noisy channel near ±180° (say a thumb whose capture flips) jumps by nearly a turn from
-    frame to frame; unwrapping then adds up turns it never made, and the drift swamps the
-    PCA's variance. A channel whose values over A and B span more than a turn while clustering
-    on the circle (mean resultant length above 0.25) is moved, value by value, to the branch
-    nearest its circular mean. Every rotation stays the same; a channel that truly turns
-    round and round (values spread over the circle) is left alone.
-
-    Returns the new (F_a, K) and (F_b, K) arrays and the indices of the channels moved.
-    """
-    a = np.asarray(a, dtype=float)
-    b = np.asarray(b, dtype=float)
-    both = np.concatenate([a, b], axis=0)
-    span = both.max(axis=0) - both.min(axis=0)
-    sin, cos = np.sin(both).mean(axis=0), np.cos(both).mean(axis=0)
-    drifting = np.flatnonzero((span > TAU) & (np.hypot(sin, cos) > CONCENTRATED))
-    if drifting.size == 0:
-        return a, b, drifting
-    centre = np.arctan2(sin[drifting], cos[drifting])
-    a, b = a.copy(), b.copy()
-    for values in (a, b):
-        values[:, drifting] = centre + (values[:, drifting] - centre + np.pi) % TAU - np.pi
-    return a, b, drifting
-
-
-def _nearest_branch(values: np.ndarray, target: np.ndarray) -> np.ndarray:
+def nearest_branch(values: np.ndarray, target: np.ndarray) -> np.ndarray:
     """``values`` shifted by the multiple of 2*pi (element-wise) that brings it nearest ``target``."""
-    return values + TAU * np.round((target - values) / TAU)
+    values = np.asarray(values, dtype=float)
+    return values + TAU * np.round((np.asarray(target, dtype=float) - values) / TAU)
 
 
-def _wrap(values: np.ndarray) -> np.ndarray:
+def wrap(values: np.ndarray) -> np.ndarray:
     """Angles moved into [-pi, pi) by whole turns."""
+    values = np.asarray(values, dtype=float)
     return values - TAU * np.floor((values + np.pi) / TAU)
 
 
-def make_continuous(angles: np.ndarray, order: str) -> np.ndarray:
-    """Euler triples (F, 3) or (F, J, 3), file order, made continuous along time (axis 0).
+def twin_triples(angles: np.ndarray) -> np.ndarray:
+    """(..., 3) the other Euler triples of the same rotations: (a0 + pi, pi - a1, a2 + pi).
 
-    Each frame is taken as either its own triple (a0, a1, a2) or the equivalent
-    (a0 + pi, pi - a1, a2 + pi) (same rotation), each channel on its 2*pi branch nearest the
-    previous frame, whichever lies closer to the previous frame. The first frame is kept.
-
-    That greedy choice looks sequential, but it is not: with each channel on its nearest
-    branch, a frame that takes the same kind of triple as the frame before (own after own,
-    twin after twin) lies the same distance from it either way, and so does one that
-    switches. So each frame switches kind exactly when switching is the shorter step (a tie
-    keeps the kind), and the kinds follow from a running count of switches.
+    Every rotation has exactly these two triples in a given order (up to whole turns of each
+    angle), whichever the order.
     """
     angles = np.asarray(angles, dtype=float)
-    _axis_indices(order)
-    if angles.ndim < 2 or angles.shape[-1] != 3:
-        raise PcaBlendError(f"make_continuous needs angles of shape (F, 3) or (F, J, 3), got {angles.shape}")
     twins = angles + np.array([np.pi, 0.0, np.pi])
     twins[..., 1] = np.pi - angles[..., 1]
-    if angles.shape[0] < 2:
-        return angles.copy()
-    step = angles[1:] - angles[:-1]
-    first = np.abs(_wrap(step[..., 0]))  # in [0, pi]; the twin's step there is pi minus it
-    last = np.abs(_wrap(step[..., 2]))
-    middle_same = _wrap(step[..., 1])  # own after own, and twin after twin
-    middle_switch = _wrap(np.pi - angles[1:, ..., 1] - angles[:-1, ..., 1])  # own <-> twin
-    stay = first**2 + middle_same**2 + last**2
-    switch = (np.pi - first) ** 2 + middle_switch**2 + (np.pi - last) ** 2
-    takes_twin = np.cumsum(switch < stay, axis=0) % 2 == 1
-    chosen = angles.copy()
-    chosen[1:] = np.where(takes_twin[..., None], twins[1:], angles[1:])
-    return unwrap(chosen, axis=0)  # each channel on the branch nearest the frame before
+    return twins

@@ -1,0 +1,219 @@
+"""Two clips made comparable for the analysis, and a blend's rows made into a clip again.
+
+`prepare_pair` checks the skeletons, splits each clip's heading off at its motion root,
+repairs single-frame capture spikes, keeps Euler channels continuous and B on A's branch,
+pairs the frames (`align`) and gives the rows of the chosen rotation space (`spaces`):
+the frames the PCA is fitted to, and both clips on the base clip's own frames. `result_clip`
+turns rows of a blend back into a clip with the base's timeline, root path, hierarchy and
+heading.
+"""
+
+from __future__ import annotations
+
+import operator
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..align.dtw import rotation_features
+from ..align.modes import ALIGN_MODES, Pairing, Timeline, align as align_frames
+from ..errors import PcaBlendError
+from ..motion.clip import Clip, check_frame_time
+from ..motion.roots import top_joint
+from ..motion.skeletons import check_same_layout, rotation_columns_matching
+from ..rotations.continuity import make_continuous, match_branch, stabilise_pair
+from ..rotations.euler import align_branch, unwrap
+from .heading import apply_heading, remove_heading
+from .spaces import DEFAULT_SPACE, SPACES, EulerSpace, Layout, Poses, TangentSpace, layout_of, poses_from_angles, \
+    sample_poses
+
+BASES = ("a", "b")
+DEFAULT_BASE = "b"  # as in the paper: the result takes B's root translation
+DEFAULT_ALIGN = "cycle"  # measured best on the real walking pairs: README, "Which alignment, measured"
+
+
+@dataclass(frozen=True)
+class Facing:
+    """Where the heading was split off, and the base clip's heading the result takes."""
+
+    root: str  # the motion root: the joint whose turn about the vertical is the heading
+    up: str  # 'y' or 'z'
+    base_headings: np.ndarray  # (F_base,) radians
+
+
+@dataclass(frozen=True)
+class PreparedPair:
+    """Two clips made comparable, their frames paired, their rows in one rotation space."""
+
+    clip_a: Clip
+    clip_b: Clip
+    base: str
+    space: EulerSpace | TangentSpace
+    pairing: Pairing
+    fit_a: np.ndarray  # (N, K) rows of A the PCA is fitted to
+    fit_b: np.ndarray  # (N, K) rows of B, paired with fit_a
+    a_on_base: np.ndarray  # (F_base, K) A on the base clip's frames
+    b_on_base: np.ndarray  # (F_base, K) B on the base clip's frames
+    a_all: np.ndarray  # (F_a, K) every frame of A (the joint limits keep to their range)
+    b_all: np.ndarray  # (F_b, K) every frame of B
+    b_columns: np.ndarray  # B's rotation columns (motion indices) in A's column order
+    up: str
+    motion_root: str
+    facing: Facing | None  # None: headings blended as they are (the paper's literal way)
+    euler_repairs: tuple[str, ...] = ()  # channels whose Euler triples were switched near gimbal lock
+    euler_warnings: tuple[str, ...] = ()  # ill-conditioned Euler channels (euler space)
+    input_spikes: tuple[dict, ...] = ()  # single-frame capture spikes repaired for the analysis
+    notes: tuple[str, ...] = field(default=())  # lines for the user: fallbacks, warnings, repairs
+
+    @property
+    def layout(self) -> Layout:
+        return self.space.layout
+
+    @property
+    def frame_count(self) -> int:
+        return self.pairing.frame_count
+
+    @property
+    def base_clip(self) -> Clip:
+        return self.clip_a if self.base == "a" else self.clip_b
+
+    @property
+    def other_clip(self) -> Clip:
+        return self.clip_b if self.base == "a" else self.clip_a
+
+    @property
+    def base_columns(self) -> np.ndarray:
+        """The base clip's rotation columns (motion indices) in A's column order."""
+        return self.clip_a.skeleton.rotation_columns() if self.base == "a" else self.b_columns
+
+    @property
+    def channel_labels(self) -> list[str]:
+        return list(self.space.coordinate_labels())
+
+
+def _check_clip(clip: Clip, label: str) -> None:
+    where = clip.source or clip.name
+    if clip.frame_count < 2:
+        count = clip.frame_count
+        raise PcaBlendError(f"clip {label} ({where}) has {count} frame{'' if count == 1 else 's'}; "
+                            "a blend needs at least 2")
+    if clip.skeleton.rotation_columns().size == 0:
+        raise PcaBlendError(f"clip {label} ({where}) has no rotation channels to analyse")
+    check_frame_time(clip)
+    if not np.isfinite(clip.motion).all():
+        raise PcaBlendError(f"clip {label} ({where}) holds values that are not finite numbers")
+
+
+def check_request(base: str, align: str, space: str, frame_count) -> int | None:
+    """The settings every blend checks before any work; the frame count as an int."""
+    if base not in BASES:
+        raise PcaBlendError(f"base must be 'a' or 'b', got {base!r}")
+    if align not in ALIGN_MODES:
+        raise PcaBlendError(f"unknown alignment mode {align!r}; choose from {', '.join(ALIGN_MODES)}")
+    if space not in SPACES:
+        raise PcaBlendError(f"unknown rotation space {space!r}; choose from {', '.join(SPACES)}")
+    if frame_count is None:
+        return None
+    try:
+        frame_count = operator.index(frame_count)
+    except TypeError:
+        raise PcaBlendError(f"the frame count must be a whole number, got {frame_count!r}") from None
+    if frame_count < 2:
+        raise PcaBlendError(f"the analysis needs at least 2 frames, got frame count {frame_count}")
+    return frame_count
+
+
+def _timeline(clip: Clip, label: str, poses: Poses, layout: Layout) -> Timeline:
+    from ..gait.cycles import find_cycles
+
+    return Timeline(label, clip.source or clip.name, clip.frame_count, clip.frame_time,
+                    cycles=lambda: find_cycles(clip),
+                    features=lambda: rotation_features(poses.rotations, poses.angles[:, layout.single_columns]))
+
+
+def prepare_pair(
+    clip_a: Clip, clip_b: Clip, *, base: str = DEFAULT_BASE, frame_count: int | None = None,
+    align: str = DEFAULT_ALIGN, align_facing: bool = True, space: str = DEFAULT_SPACE,
+) -> PreparedPair:
+    """Check the skeletons, pair the two clips' frames and give their rows in ``space``."""
+    frame_count = check_request(base, align, space, frame_count)
+    _check_clip(clip_a, "A")
+    _check_clip(clip_b, "B")
+    check_same_layout(clip_a, clip_b)
+    layout = layout_of(clip_a.skeleton)
+    b_columns = rotation_columns_matching(clip_a, clip_b)
+    up = "y"
+    root = clip_a.skeleton.joints[top_joint(clip_a.skeleton)].name
+    notes: list[str] = []
+
+    work_a, work_b = clip_a, clip_b
+    facing = None
+    if align_facing:
+        if layout.joint_index(root) is None:
+            notes.append(f"facing not aligned: the motion root '{root}' has no three rotation channels "
+                         "to carry a heading; headings are blended as they are")
+        else:
+            # Frame by frame, before any resampling: blend the turn-free rest, so that (eq9
+            # above all) the heading both clips share is not added twice.
+            work_a, heading_a = remove_heading(clip_a, root, up)
+            work_b, heading_b = remove_heading(clip_b, root, up)
+            facing = Facing(root, up, heading_a if base == "a" else heading_b)
+    angles = (unwrap(work_a.rotations), unwrap(work_b.motion[:, b_columns]))
+
+    poses = [poses_from_angles(layout, values) for values in angles]
+    stable_a, stable_b, repair = stabilise_pair(poses[0].angles, poses[1].angles, clip_a.skeleton.rotation_triples())
+    poses = [Poses(stable_a, poses[0].rotations), Poses(stable_b, poses[1].rotations)]
+
+    pairing = align_frames(align, _timeline(clip_a, "A", poses[0], layout),
+                           _timeline(clip_b, "B", poses[1], layout), base, frame_count)
+    notes.extend(pairing.warnings)
+
+    slerp = space == "tangent"
+    fit_a = sample_poses(layout, poses[0], pairing.fit_a, cyclic=pairing.cyclic_a, slerp=slerp)
+    fit_b = sample_poses(layout, poses[1], pairing.fit_b, cyclic=pairing.cyclic_b, slerp=slerp)
+    base_poses, other_poses = (poses[0], poses[1]) if base == "a" else (poses[1], poses[0])
+    other_on_base = sample_poses(layout, other_poses, pairing.other_positions, cyclic=pairing.cyclic_other,
+                                 slerp=slerp)
+    a_on_base, b_on_base = (base_poses, other_on_base) if base == "a" else (other_on_base, base_poses)
+    rotation_space = TangentSpace.fit(layout, fit_a, fit_b) if space == "tangent" else EulerSpace(layout)
+    encode = rotation_space.encode
+    return PreparedPair(
+        clip_a, clip_b, base, rotation_space, pairing, encode(fit_a), encode(fit_b), encode(a_on_base),
+        encode(b_on_base), encode(poses[0]), encode(poses[1]), b_columns, up, root, facing,
+        euler_repairs=tuple(repair.labels), notes=tuple(notes),
+    )
+
+
+def result_clip(pair: PreparedPair, rows: np.ndarray, name: str) -> Clip:
+    """The base clip with a blend's rows as its rotations: its timeline, root path, hierarchy
+    and heading; every joint's Euler channels continuous along time and on the branch (and
+    kind of triple) nearest the base's own."""
+    layout = pair.layout
+    poses = pair.space.decode(rows)
+    base_clip = pair.base_clip
+    columns = pair.base_columns
+    own = unwrap(base_clip.motion[:, columns])
+    angles = poses.angles.copy()
+    for joint_columns, order in zip(layout.triple_columns, layout.orders):
+        angles[:, joint_columns] = match_branch(own[:, joint_columns], make_continuous(angles[:, joint_columns], order))[0]
+    if layout.single_columns.size:
+        angles[:, layout.single_columns] = align_branch(own[:, layout.single_columns], angles[:, layout.single_columns])
+    motion = base_clip.motion.copy()
+    motion[:, columns] = angles
+    clip = base_clip.with_motion(motion, name=name, source="")
+    if pair.facing is not None:
+        facing = pair.facing
+        # The base's own root values as reference, so the result stays on the file's Euler branch.
+        reference = base_clip.motion[:, base_clip.skeleton.joint_rotation_columns(
+            base_clip.skeleton.joint_index(facing.root))]
+        clip = apply_heading(clip, facing.base_headings, facing.root, facing.up, reference=reference)
+    return clip
+
+
+def analysed_poses(pair: PreparedPair, clip: Clip) -> Poses:
+    """A result clip's rotations as the analysis sees them: the base's heading taken off the
+    motion root, channels in A's column order (for figures of the cleaned result)."""
+    if pair.facing is not None:
+        facing = pair.facing
+        clip = apply_heading(clip, -facing.base_headings, facing.root, facing.up)
+    return poses_from_angles(pair.layout, unwrap(clip.motion[:, pair.base_columns]))

@@ -1,0 +1,200 @@
+"""The coordinates the PCA sees: the paper's Euler channels, or each joint's tangent space.
+
+METHOD.md, "Rotation spaces". A pair's K rotation channels keep their columns in both spaces
+(A's column order): in ``euler`` they hold the channels themselves (radians, continuous
+along time, B on A's branch); in ``tangent`` the three columns of a joint with three
+rotation channels hold ``v = log(R̄ᵀ R)``, its rotation relative to the intrinsic mean of
+both clips' analysis frames, and joints with one or two rotation channels keep their Euler
+channels. The PCA, σ, the terms and the recipes run on these rows unchanged.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..align.modes import sample_frames
+from ..errors import PcaBlendError
+from ..rotations import so3
+from ..rotations.continuity import make_continuous, nearest_triples
+from ..rotations.euler import euler_to_matrix, matrix_to_euler, nearest_branch
+
+SPACES = ("tangent", "euler")
+DEFAULT_SPACE = "tangent"
+
+
+@dataclass(frozen=True)
+class Layout:
+    """The analysis' K rotation channels, in A's column order, and which joints they belong to."""
+
+    labels: tuple[str, ...]  # K channel labels, e.g. 'Hips.Zrotation'
+    joints: tuple[str, ...]  # joints with three rotation channels, in channel order
+    orders: tuple[str, ...]  # their rotation orders (file order, e.g. 'ZXY')
+    triple_columns: np.ndarray  # (J3, 3) their columns among the K
+    single_columns: np.ndarray  # columns of joints with one or two rotation channels
+
+    @property
+    def channel_count(self) -> int:
+        return len(self.labels)
+
+    def joint_index(self, name: str) -> int | None:
+        """Index among ``joints`` of a joint with three rotation channels, or None."""
+        return self.joints.index(name) if name in self.joints else None
+
+
+def layout_of(skeleton) -> Layout:
+    """The layout of a skeleton's rotation channels (a `Skeleton` of the clip whose order counts)."""
+    all_labels = skeleton.channel_labels()
+    labels = tuple(all_labels[i] for i in skeleton.rotation_columns())
+    joints, orders, triples, singles = [], [], [], []
+    for name, order, columns in skeleton.rotation_triples():
+        if len(columns) == 3:
+            joints.append(name)
+            orders.append(order)
+            triples.append(columns)
+        else:
+            singles.extend(columns)
+    return Layout(labels, tuple(joints), tuple(orders), np.array(triples, dtype=int).reshape(-1, 3),
+                  np.array(singles, dtype=int))
+
+
+@dataclass(frozen=True)
+class Poses:
+    """A clip's rotations as the analysis reads them: per frame the K Euler channels
+    (continuous along time) and the rotation matrices of the joints with three channels."""
+
+    angles: np.ndarray  # (F, K) radians
+    rotations: np.ndarray  # (F, J3, 3, 3), local, in the file's convention
+
+    @property
+    def frame_count(self) -> int:
+        return int(self.angles.shape[0])
+
+
+def poses_from_angles(layout: Layout, angles: np.ndarray) -> Poses:
+    """Poses whose rotations are the Euler channels' (file order, R = R_0 R_1 R_2)."""
+    angles = np.asarray(angles, dtype=float)
+    rotations = np.empty((angles.shape[0], len(layout.joints), 3, 3))
+    for order in set(layout.orders):
+        joints = [j for j, o in enumerate(layout.orders) if o == order]
+        rotations[:, joints] = euler_to_matrix(angles[:, layout.triple_columns[joints]], order)
+    return Poses(angles, rotations)
+
+
+def _angles_near(layout: Layout, rotations: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """(F, K) ``reference`` with each joint's triple replaced by the Euler triple of
+    ``rotations`` nearest it (the same rotation, on the reference's branch)."""
+    angles = np.array(reference, dtype=float)
+    for order in set(layout.orders):
+        joints = [j for j, o in enumerate(layout.orders) if o == order]
+        columns = layout.triple_columns[joints]
+        angles[:, columns] = nearest_triples(rotations[:, joints], order, angles[:, columns])
+    return angles
+
+
+def seam_row(layout: Layout, poses: Poses) -> np.ndarray:
+    """(K,) the first frame's channels on the branch nearest the last frame's: what follows
+    the last frame of a loop, so that angles interpolated across the seam stay continuous."""
+    last = poses.angles[-1:]
+    row = _angles_near(layout, poses.rotations[:1], last)
+    row[:, layout.single_columns] = nearest_branch(poses.angles[:1, layout.single_columns],
+                                                   last[:, layout.single_columns])
+    return row[0]
+
+
+def sample_poses(layout: Layout, poses: Poses, positions: np.ndarray, *, cyclic: bool, slerp: bool) -> Poses:
+    """Poses at fractional frame positions: channels interpolated linearly (across the seam
+    of a loop with `seam_row`), rotations by slerp where ``slerp`` (the tangent space) or as
+    the interpolated channels' rotations (the Euler space)."""
+    positions = np.asarray(positions, dtype=float)
+    if cyclic:
+        count = poses.frame_count
+        wrapped = np.mod(positions, count)
+        extended = np.vstack([poses.angles, seam_row(layout, poses)])
+        angles = sample_frames(extended, wrapped)  # position F - 1 + t runs into the seam row
+    else:
+        angles = sample_frames(poses.angles, positions)
+    if not slerp:
+        return poses_from_angles(layout, angles)
+    rotations = so3.sample_rotations(poses.rotations, positions, cyclic=cyclic)
+    return Poses(_angles_near(layout, rotations, angles), rotations)
+
+
+class EulerSpace:
+    """The paper's space: the Euler channels themselves."""
+
+    name = "euler"
+    slerp = False
+
+    def __init__(self, layout: Layout):
+        self.layout = layout
+
+    def encode(self, poses: Poses) -> np.ndarray:
+        return np.array(poses.angles, dtype=float)
+
+    def decode(self, rows: np.ndarray) -> Poses:
+        return poses_from_angles(self.layout, rows)
+
+    def coordinate_labels(self) -> tuple[str, ...]:
+        return self.layout.labels
+
+    def limit_basis(self, *rows: np.ndarray) -> None:
+        """Joint limits hold each Euler channel on its own (no change of basis)."""
+        return None
+
+
+class TangentSpace:
+    """Each joint's rotation as a rotation vector in the tangent space at its intrinsic mean."""
+
+    name = "tangent"
+    slerp = True
+
+    def __init__(self, layout: Layout, means: np.ndarray):
+        self.layout = layout
+        self.means = np.asarray(means, dtype=float)  # (J3, 3, 3) the Karcher mean of each joint
+        if self.means.shape != (len(layout.joints), 3, 3):
+            raise PcaBlendError(f"a tangent space needs one mean rotation per joint, got shape {self.means.shape}")
+
+    @classmethod
+    def fit(cls, layout: Layout, *poses: Poses) -> TangentSpace:
+        """The space at the Karcher mean of each joint over all frames of ``poses`` (both
+        clips' analysis frames)."""
+        rotations = np.concatenate([p.rotations for p in poses], axis=0)
+        return cls(layout, so3.karcher_mean(rotations))
+
+    def encode(self, poses: Poses) -> np.ndarray:
+        rows = np.array(poses.angles, dtype=float)
+        relative = np.swapaxes(self.means, -1, -2)[None] @ poses.rotations
+        rows[:, self.layout.triple_columns] = so3.log(relative)
+        return rows
+
+    def decode(self, rows: np.ndarray) -> Poses:
+        """Rotations R̄ exp(v); each joint's Euler channels continuous along time."""
+        rows = np.asarray(rows, dtype=float)
+        rotations = self.means[None] @ so3.exp(rows[:, self.layout.triple_columns])
+        angles = np.array(rows, dtype=float)
+        for order in set(self.layout.orders):
+            joints = [j for j, o in enumerate(self.layout.orders) if o == order]
+            angles[:, self.layout.triple_columns[joints]] = make_continuous(
+                matrix_to_euler(rotations[:, joints], order), order)
+        return Poses(angles, rotations)
+
+    def limit_basis(self, *rows: np.ndarray) -> np.ndarray:
+        """(K, K) orthonormal: each joint's principal axes over ``rows`` (both inputs), so that
+        joint limits hold a knee along the axis it bends about rather than along x, y and z;
+        lone Euler channels keep their own axis."""
+        stacked = np.concatenate(rows, axis=0)
+        basis = np.eye(self.layout.channel_count)
+        for columns in self.layout.triple_columns:
+            values = stacked[:, columns] - stacked[:, columns].mean(axis=0)
+            _, vectors = np.linalg.eigh(values.T @ values)
+            basis[np.ix_(columns, columns)] = vectors[:, ::-1]
+        return basis
+
+    def coordinate_labels(self) -> tuple[str, ...]:
+        labels = list(self.layout.labels)
+        for joint, columns in zip(self.layout.joints, self.layout.triple_columns):
+            for axis, column in zip("xyz", columns):
+                labels[column] = f"{joint}.v{axis}"
+        return tuple(labels)
