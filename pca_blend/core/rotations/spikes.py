@@ -32,20 +32,22 @@ from .so3 import geodesic_angle, slerp
 
 # Percentile of the joint's per-frame turns that stands for what it does when it moves: a
 # walk's joints rest on many frames, so the median says little; glitches move it only once
-# they make over 5% of the steps (2.5% of the frames). On the real clips (120 fps and subsampled to
-# 60 and 30 fps) every frame that is turned away from and back to by more than half (a real
-# fast reversal) turns at most 1.7 times this percentile.
+# they make over 5% of the steps (2.5% of the frames).
 TYPICAL_PERCENTILE = 95.0
-# How far beyond the typical turn a spike's two turns must go: 3 keeps a margin of nearly 2
-# over those real reversals, and still finds a 40-degree glitch on a joint whose typical
-# turn is 13 degrees a frame (a walk's fastest joints at 30 fps turn 5-10).
+# How far beyond the typical turn a spike's two turns must go. On the real clips (at 120 fps
+# and subsampled to 60 and 30 fps) the frames that the motion leaves and comes back to (fast
+# reversals, undone as a spike is) turn at most 1.7 times the typical turn: 3 keeps a margin
+# of nearly 2, and still finds a 40-degree glitch on a joint whose typical turn is up to
+# 13 degrees a frame (most joints of those walks at 30 fps: median 4, fastest knee 20).
 SPIKE_FACTOR = 3.0
 # Least turn (degrees) of a spike, for joints that barely move: a still joint's capture noise
 # is far below it, and a one-frame excursion under 10 degrees is too small to matter to the
 # PCA. It is a displacement of one sample, the same at any frame rate.
 SPIKE_FLOOR_DEG = 10.0
 # Undone: the neighbours lie closer to each other than half the excursion. Smooth motion has
-# f-1 -> f+1 about twice each step; the real clips' steps above 10 degrees all keep above 1.6.
+# f-1 -> f+1 about twice each step: on the real clips at 120 and 60 fps, every frame with
+# both steps over 10 degrees keeps above 1.6 (at 30 fps fast reversals go lower, and the
+# factor above keeps them out).
 UNDONE_RATIO = 0.5
 
 
