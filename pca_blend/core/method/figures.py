@@ -10,6 +10,7 @@ from ..gait.contacts import detect_contacts, find_feet, foot_skate
 from ..motion.clip import Clip
 from ..rotations.so3 import geodesic_angle
 from .blend import BlendResult
+from .checks import find_pops, hinge_excess, largest_channel_share
 from .pair import analysed_poses
 from .spaces import Poses
 
@@ -38,6 +39,28 @@ def _skate(clip: Clip, contacts, feet, exclude=None) -> dict:
     return {"leg_lengths_per_s": float(skate.leg_lengths_per_second), "units_per_s": float(skate.units_per_second)}
 
 
+def _pops(poses: Poses, a_on_base: Poses, b_on_base: Poses, pair) -> dict:
+    """Frames where a joint turns far faster than either input does (`checks.find_pops`)."""
+    pops = find_pops(poses.rotations, a_on_base.rotations, b_on_base.rotations, pair.base_clip.frame_time,
+                     list(pair.layout.joints))
+    return pops.to_dict()
+
+
+def _hinges(poses: Poses, pair) -> dict:
+    """How far the result bends each hinge joint (knees, elbows: joints whose inputs turn
+    mainly about one axis) beyond the range both inputs span, over all their frames."""
+    space = pair.space
+    hinges = hinge_excess(poses.rotations, space.decode(pair.a_all).rotations, space.decode(pair.b_all).rotations,
+                          list(pair.layout.joints))
+    worst = hinges.worst
+    return {
+        "joints": hinges.joints,
+        "excess_deg": {joint: float(excess) for joint, excess in hinges.excess_deg.items()},
+        "worst_joint": None if worst is None else worst.hinge.joint,
+        "worst_excess_deg": 0.0 if worst is None else float(worst.excess_deg),
+    }
+
+
 def blend_figures(result: BlendResult) -> dict:
     """Distances of the result to A and B (after alignment), foot skate over the base's contacts,
     and what the clean-up did; the blend before clean-up ("raw") side by side."""
@@ -53,6 +76,11 @@ def blend_figures(result: BlendResult) -> dict:
         "space_rms_to_a_deg": _rms_deg(result.rows - pair.a_on_base),
         "space_rms_to_b_deg": _rms_deg(result.rows - pair.b_on_base),
         "raw": _distances(raw_poses, a_on_base, b_on_base),
+        "pops": _pops(final_poses, a_on_base, b_on_base, pair),
+        "raw_pops": _pops(raw_poses, a_on_base, b_on_base, pair),
+        "hinges": _hinges(final_poses, pair),
+        "largest_channel": dict(zip(("label", "share"), largest_channel_share(
+            np.concatenate([pair.fit_a, pair.fit_b]), list(space.coordinate_labels())))),
     }
     cleanup = result.cleanup
     lock = cleanup.foot_lock

@@ -23,9 +23,11 @@ from ..motion.roots import top_joint
 from ..motion.skeletons import check_same_layout, rotation_columns_matching
 from ..rotations.continuity import make_continuous, match_branch, stabilise_pair
 from ..rotations.euler import align_branch, unwrap
+from ..rotations.conditioning import euler_warnings
+from ..rotations.spikes import repair_channel_spikes, repair_spikes, spikes_by_joint
 from .heading import apply_heading, remove_heading
-from .spaces import DEFAULT_SPACE, SPACES, EulerSpace, Layout, Poses, TangentSpace, layout_of, poses_from_angles, \
-    sample_poses
+from .spaces import DEFAULT_SPACE, SPACES, EulerSpace, Layout, Poses, TangentSpace, layout_of, nearest_angles, \
+    poses_from_angles, sample_poses
 
 BASES = ("a", "b")
 DEFAULT_BASE = "b"  # as in the paper: the result takes B's root translation
@@ -160,9 +162,19 @@ def prepare_pair(
             facing = Facing(root, up, heading_a if base == "a" else heading_b)
     angles = (unwrap(work_a.rotations), unwrap(work_b.motion[:, b_columns]))
 
-    poses = [poses_from_angles(layout, values) for values in angles]
+    poses, spikes = [], []
+    for label, clip, values in (("A", clip_a, angles[0]), ("B", clip_b, angles[1])):
+        repaired, found = _repair_spikes(layout, poses_from_angles(layout, values))
+        poses.append(repaired)
+        for joint, frames in found.items():
+            spikes.append({"clip": label, "joint": joint, "frames": frames})
+            shown = ", ".join(str(f) for f in frames[:8]) + (" ..." if len(frames) > 8 else "")
+            notes.append(f"{label} ({clip.source or clip.name}): joint '{joint}' flips for single frames at "
+                         f"{shown} (capture glitches): the analysis uses the neighbouring frames' midpoint there")
     stable_a, stable_b, repair = stabilise_pair(poses[0].angles, poses[1].angles, clip_a.skeleton.rotation_triples())
     poses = [Poses(stable_a, poses[0].rotations), Poses(stable_b, poses[1].rotations)]
+    warnings = _euler_warnings(layout, poses) if space == "euler" else []
+    notes.extend(warnings)
 
     pairing = align_frames(align, _timeline(clip_a, "A", poses[0], layout),
                            _timeline(clip_b, "B", poses[1], layout), base, frame_count)
@@ -180,8 +192,39 @@ def prepare_pair(
     return PreparedPair(
         clip_a, clip_b, base, rotation_space, pairing, encode(fit_a), encode(fit_b), encode(a_on_base),
         encode(b_on_base), encode(poses[0]), encode(poses[1]), b_columns, up, root, facing,
-        euler_repairs=tuple(repair.labels), notes=tuple(notes),
+        euler_repairs=tuple(repair.labels), euler_warnings=tuple(warnings), input_spikes=tuple(spikes),
+        notes=tuple(notes),
     )
+
+
+def _repair_spikes(layout: Layout, poses: Poses) -> tuple[Poses, dict[str, list[int]]]:
+    """Poses with single-frame capture spikes replaced by their neighbours' midpoint, and the
+    frames repaired per joint (`rotations.spikes`)."""
+    rotations, found = repair_spikes(poses.rotations)
+    angles = poses.angles.copy()
+    if found.any():
+        frames = np.flatnonzero(found.any(axis=1))  # never the first: a spike has two neighbours
+        angles[frames] = nearest_angles(layout, rotations[frames], angles[frames - 1])
+    by_joint = spikes_by_joint(found, list(layout.joints))
+    if layout.single_columns.size:
+        singles, channel_found = repair_channel_spikes(angles[:, layout.single_columns])
+        angles[:, layout.single_columns] = singles
+        labels = [layout.labels[c].rsplit(".", 1)[0] for c in layout.single_columns]
+        for joint, frames in spikes_by_joint(channel_found, labels).items():
+            by_joint[joint] = sorted(set(by_joint.get(joint, [])) | set(frames))
+    if not by_joint:
+        return poses, {}
+    return Poses(angles, rotations), by_joint
+
+
+def _euler_warnings(layout: Layout, poses: list[Poses]) -> list[str]:
+    """Ill-conditioned Euler channels over both clips (`rotations.conditioning`)."""
+    both = np.concatenate([p.angles for p in poses], axis=0)
+    joints = [(name, order, both[:, columns]) for name, order, columns in zip(layout.joints, layout.orders,
+                                                                              layout.triple_columns)]
+    joints += [(layout.labels[c].rsplit(".", 1)[0], layout.labels[c].rsplit(".", 1)[1][0], both[:, [c]])
+               for c in layout.single_columns]
+    return euler_warnings(joints)
 
 
 def result_clip(pair: PreparedPair, rows: np.ndarray, name: str) -> Clip:

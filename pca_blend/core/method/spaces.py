@@ -82,7 +82,7 @@ def poses_from_angles(layout: Layout, angles: np.ndarray) -> Poses:
     return Poses(angles, rotations)
 
 
-def _angles_near(layout: Layout, rotations: np.ndarray, reference: np.ndarray) -> np.ndarray:
+def nearest_angles(layout: Layout, rotations: np.ndarray, reference: np.ndarray) -> np.ndarray:
     """(F, K) ``reference`` with each joint's triple replaced by the Euler triple of
     ``rotations`` nearest it (the same rotation, on the reference's branch)."""
     angles = np.array(reference, dtype=float)
@@ -97,7 +97,7 @@ def seam_row(layout: Layout, poses: Poses) -> np.ndarray:
     """(K,) the first frame's channels on the branch nearest the last frame's: what follows
     the last frame of a loop, so that angles interpolated across the seam stay continuous."""
     last = poses.angles[-1:]
-    row = _angles_near(layout, poses.rotations[:1], last)
+    row = nearest_angles(layout, poses.rotations[:1], last)
     row[:, layout.single_columns] = nearest_branch(poses.angles[:1, layout.single_columns],
                                                    last[:, layout.single_columns])
     return row[0]
@@ -118,7 +118,7 @@ def sample_poses(layout: Layout, poses: Poses, positions: np.ndarray, *, cyclic:
     if not slerp:
         return poses_from_angles(layout, angles)
     rotations = so3.sample_rotations(poses.rotations, positions, cyclic=cyclic)
-    return Poses(_angles_near(layout, rotations, angles), rotations)
+    return Poses(nearest_angles(layout, rotations, angles), rotations)
 
 
 class EulerSpace:
