@@ -8,7 +8,8 @@ from pca_blend.core.rotations import so3
 from pca_blend.core.rotations.conditioning import (
     GIMBAL_GAIN, euler_conditions, euler_warnings, joint_condition,
 )
-from pca_blend.core.rotations.euler import axis_rotation, euler_to_matrix, make_continuous, matrix_to_euler
+from pca_blend.core.rotations.continuity import make_continuous
+from pca_blend.core.rotations.euler import axis_rotation, euler_to_matrix, matrix_to_euler
 
 TIME = np.arange(240) / 120.0  # 2 s at 120 fps
 SWAY = np.radians(4.0) * np.sin(2.0 * np.pi * TIME)  # a walk's few degrees of pitch and roll
