@@ -11,7 +11,6 @@ targets together at the end, so a failure leaves none behind.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import math
 import os
@@ -19,7 +18,7 @@ import sys
 import time
 
 from . import __version__
-from .core.io.atomic import check_writable
+from .core.io.atomic import check_writable, staged_outputs
 from .core.align.modes import ALIGN_MODES
 from .core.cleanup.steps import CleanupSettings
 from .core.method.blend import DEFAULT_RECIPE, DEFAULT_SIGMA, analyze_pair, choose_n_components, finish_blend
@@ -115,22 +114,6 @@ def _check_request(args) -> None:
             raise PcaBlendError(f"{path}: no such file")
 
 
-@contextlib.contextmanager
-def _staged_outputs(paths: list[str]):
-    """Temporary files beside each output; all replace their targets only if the block succeeds."""
-    staged = {path: os.path.join(os.path.dirname(os.path.abspath(path)),
-                                 f".{os.path.basename(path)}.{os.getpid()}.tmp{os.path.splitext(path)[1]}")
-              for path in paths}
-    try:
-        yield staged
-        for path, temporary in staged.items():
-            os.replace(temporary, path)
-    finally:
-        for temporary in staged.values():
-            if os.path.exists(temporary):
-                os.remove(temporary)
-
-
 def run(args, progress=None) -> dict:
     """The pipeline: read, import, extract, analyze, bake, write. Returns the report."""
     import bpy  # the batch command drives Blender itself
@@ -215,12 +198,12 @@ def run(args, progress=None) -> dict:
         outputs["report"] = os.path.abspath(args.report)
     if args.preview:
         outputs["preview"] = os.path.abspath(args.preview)
-    with _staged_outputs(list(outputs.values())) as staged:
-        pipeline.export_bvh(result_obj, staged[outputs["bvh"]], force=True)
+    with staged_outputs() as staged:
+        pipeline.export_bvh(result_obj, staged.fresh_path(outputs["bvh"]), force=True)
         if args.save_blend:
             # copy=True: the session keeps no file path; a fresh name means no .blend1 backup.
             try:
-                bpy.ops.wm.save_as_mainfile(filepath=staged[outputs["blend"]], copy=True)
+                bpy.ops.wm.save_as_mainfile(filepath=staged.fresh_path(outputs["blend"]), copy=True)
             except RuntimeError as error:  # Blender's own report of a failed save
                 raise PcaBlendError(f"{outputs['blend']}: cannot save: {error}") from None
         done("write")
@@ -233,12 +216,9 @@ def run(args, progress=None) -> dict:
         if args.preview:
             from .core.io.svg import preview_svg
 
-            with open(staged[outputs["preview"]], "w", encoding="utf-8") as stream:
-                stream.write(preview_svg(result))
+            staged.write_text(outputs["preview"], preview_svg(result))
         if args.report:
-            with open(staged[outputs["report"]], "w", encoding="utf-8") as stream:
-                json.dump(report, stream, indent=2)
-                stream.write("\n")
+            staged.write_text(outputs["report"], json.dumps(report, indent=2) + "\n")
     progress(1.0, f"wrote {', '.join(outputs.values())}")
     return report
 

@@ -134,3 +134,60 @@ def atomic_output(path: StrPath, *, force: bool = False, suffix: str = "") -> It
     if not os.path.exists(temp_path):
         raise PcaBlendError(f"{path}: cannot write: nothing was written to the temporary file")
     replace_atomic(temp_path, target)
+
+
+class StagedOutputs:
+    """Temporary files beside several outputs, written one by one, that replace their targets
+    together (see `staged_outputs`)."""
+
+    def __init__(self) -> None:
+        self._temporary: dict[str, str] = {}
+
+    def _add(self, path: StrPath) -> str:
+        target = Path(path)
+        fd, temp_path = _temp_name(target, target.suffix)  # created exclusively, never through a link
+        os.close(fd)
+        self._temporary[str(path)] = temp_path
+        return temp_path
+
+    def write_text(self, path: StrPath, text: str) -> None:
+        """Write ``text`` (UTF-8, line ends as given) to the temporary file of ``path``."""
+        temp_path = self._add(path)
+        try:
+            fd = os.open(temp_path, os.O_WRONLY | os.O_TRUNC | getattr(os, "O_NOFOLLOW", 0))
+            with os.fdopen(fd, "w", encoding="utf-8", newline="") as handle:
+                handle.write(text)
+                handle.flush()
+                os.fsync(handle.fileno())
+        except OSError as error:
+            raise PcaBlendError(f"{path}: cannot write: {error.strerror or error}") from error
+
+    def fresh_path(self, path: StrPath) -> str:
+        """A reserved temporary name for ``path`` that does not exist yet, for writers that
+        create their file themselves (Blender's ``save_as_mainfile`` then makes no backup)."""
+        temp_path = self._add(path)
+        os.remove(temp_path)
+        return temp_path
+
+    def _commit(self) -> None:
+        for path, temp_path in self._temporary.items():
+            if not os.path.exists(temp_path):
+                raise PcaBlendError(f"{path}: cannot write: nothing was written to the temporary file")
+        for path, temp_path in self._temporary.items():
+            replace_atomic(temp_path, path)
+
+    def _discard(self) -> None:
+        for temp_path in self._temporary.values():
+            _remove_quietly(temp_path)
+
+
+@contextlib.contextmanager
+def staged_outputs() -> Iterator[StagedOutputs]:
+    """Stage outputs beside their targets; all replace their targets only when the block
+    succeeds (each with an atomic rename), and on any failure every temporary file goes."""
+    staged = StagedOutputs()
+    try:
+        yield staged
+        staged._commit()
+    finally:
+        staged._discard()  # after a commit nothing is left to remove
