@@ -144,3 +144,54 @@ def test_the_clips_most_central_cycles_are_used():
 
     np.testing.assert_array_equal(_central_cycles(np.arange(0, 301, 60), 2), [60, 120, 180])
     np.testing.assert_array_equal(_central_cycles(np.arange(0, 241, 60), 4), np.arange(0, 241, 60))
+
+
+def _cycles(boundaries, cyclic=False):
+    from pca_blend.core.gait.cycles import GaitCycles
+
+    return GaitCycles(np.asarray(boundaries, dtype=float), "right", cyclic)
+
+
+@pytest.mark.parametrize("base_strikes, other_strikes", [
+    ([20, 80, 140, 200], [30, 100]),  # the base has three cycles, the other one
+    ([30, 100], [20, 80, 140, 200]),  # the other way round
+    ([0, 60, 120, 180], [10, 70, 130, 190]),
+])
+def test_cycle_pairing_of_a_clip_that_does_not_loop_never_goes_back_in_time(base_strikes, other_strikes):
+    from pca_blend.core.align.modes import _paired_positions
+
+    positions = _paired_positions(_cycles(base_strikes), 240, _cycles(other_strikes), 230)
+    assert np.all(np.diff(positions) >= -1e-12)
+    assert positions[-1] == 229.0 and (positions[0] == 0.0 or base_strikes[0] == 0)
+    # The cycles both clips have pair strike with strike.
+    used = min(len(base_strikes), len(other_strikes)) - 1
+    start_base, start_other = (len(base_strikes) - 1 - used) // 2, (len(other_strikes) - 1 - used) // 2
+    for k in range(used + 1):
+        assert positions[base_strikes[start_base + k]] == pytest.approx(other_strikes[start_other + k])
+
+
+def test_cycle_pairing_of_a_looping_base_with_a_clip_that_does_not_loop_goes_forwards():
+    from pca_blend.core.align.modes import _paired_positions
+
+    looping = _cycles([40, 100, 160, 240 + 40], cyclic=True)  # 240 frames, strikes every 60 or 120
+    positions = _paired_positions(looping, 240, _cycles([25, 85, 145]), 200)
+    assert np.all(np.diff(positions) >= -1e-12)
+
+
+def test_a_looping_other_clip_is_read_round_and_round():
+    from pca_blend.core.align.modes import _paired_positions
+
+    positions = _paired_positions(_cycles([0, 60, 120, 180]), 200, _cycles([10, 10 + 50], cyclic=True), 50)
+    assert positions.min() >= 0.0 and positions.max() < 50.0
+    steps = np.diff(positions)
+    assert np.count_nonzero(steps < 0) >= 2  # it wraps at its seam, once a cycle
+
+
+@pytest.mark.mocap
+def test_the_start_walk_stop_pair_is_paired_forwards_in_time(mocap):
+    a = read_bvh(mocap / "131_01.bvh")
+    b = read_bvh(mocap / "131_02.bvh")
+    for base in ("a", "b"):
+        pair = prepare_pair(a, b, base=base, align="cycle")
+        assert pair.pairing.mode == "cycle"
+        assert np.all(np.diff(pair.pairing.other_times) >= -1e-12)

@@ -152,3 +152,40 @@ def test_the_default_picks_n_from_sigma_ninety_percent():
     sigma = result.analysis.sigma
     assert sigma[result.n_components] >= 0.9 - 1e-12 > sigma[result.n_components - 1]
     assert result.sigma == sigma[result.n_components]
+
+
+def _flipped(clip, joint, frame, degrees=180.0):
+    """The clip with one joint turned by ``degrees`` about its X axis on one frame only."""
+    from pca_blend.core.rotations.euler import axis_rotation, euler_to_matrix, matrix_to_euler
+
+    index = clip.skeleton.joint_index(joint)
+    columns = clip.skeleton.joint_rotation_columns(index)
+    order = clip.skeleton.joints[index].rotation_order
+    motion = clip.motion.copy()
+    rotation = euler_to_matrix(motion[frame, columns], order) @ axis_rotation(np.radians(degrees), "X")
+    motion[frame, columns] = matrix_to_euler(rotation, order)
+    return clip.with_motion(motion)
+
+
+def test_a_toe_that_flips_for_one_frame_is_repaired_for_the_analysis_and_reported():
+    from conftest import SAMPLE_DIR
+    from helpers import max_rotation_difference_deg
+
+    a, b = read_bvh(SAMPLE_DIR / "walk_a.bvh"), read_bvh(SAMPLE_DIR / "walk_b.bvh")
+    glitched = _flipped(b, "RightToeBase", 100)
+    settings = BlendSettings(recipe="eq11", foot_lock=False)
+    clean = blend_clips(a, b, settings)
+    result = blend_clips(a, glitched, settings)
+    assert result.pair.input_spikes == ({"clip": "B", "joint": "RightToeBase", "frames": [100]},)
+    assert any("RightToeBase" in note and "100" in note for note in result.notes)
+    # The PCA never sees the flip, so it spreads into no other joint.
+    assert max_rotation_difference_deg(result.clip, clean.clip) < 1.0
+    unrepaired = max_rotation_difference_deg(glitched, b)
+    assert unrepaired > 170.0
+
+
+def test_clips_without_glitches_report_no_spikes():
+    from conftest import SAMPLE_DIR
+
+    a, b = read_bvh(SAMPLE_DIR / "walk_a.bvh"), read_bvh(SAMPLE_DIR / "walk_b.bvh")
+    assert blend_clips(a, b, BlendSettings(foot_lock=False)).pair.input_spikes == ()

@@ -75,3 +75,23 @@ def test_eq9_foot_skate_is_reported_raw_and_cleaned(real_pair):
     skate = figures["foot_skate"]
     assert np.isfinite([skate["raw_leg_lengths_per_s"], skate["result_leg_lengths_per_s"]]).all()
     assert figures["cleanup"]["foot_lock"] and figures["cleanup"]["locked_frames"] > 0
+
+
+@pytest.mark.parametrize("recipe", ["eq10", "eq11", "eq12", "eq13"])
+def test_no_joint_pops_under_the_defaults(real_pair, recipe):
+    _, figures = figures_of(real_pair, recipe=recipe)
+    assert figures["pops"]["count"] == 0, figures["pops"]
+    assert figures["raw_pops"]["count"] == 0, figures["raw_pops"]
+
+
+@pytest.mark.parametrize("recipe", ["eq10", "eq11", "eq12", "eq13"])
+def test_the_paired_time_of_the_other_clip_never_goes_back_unless_it_loops(real_pair, recipe):
+    result, _ = figures_of(real_pair, recipe=recipe)
+    pairing = result.pair.pairing
+    if not pairing.cyclic_other:
+        assert np.all(np.diff(pairing.other_times) >= -1e-12)
+
+
+def test_no_single_channel_holds_most_of_the_variance_in_the_tangent_space(real_pair):
+    _, figures = figures_of(real_pair, recipe="eq11")
+    assert figures["largest_channel"]["share"] < 0.5

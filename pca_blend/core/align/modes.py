@@ -155,10 +155,13 @@ def _monotone_positions(base_cycles, base_count: int, other_cycles, other_count:
     base_knots = strikes[first:first + used + 1]
     start = (other_cycles.count - used) // 2
     other_knots = np.asarray(other_cycles.boundaries[start:start + used + 1], dtype=float)
-    base_knots = np.concatenate([[0.0], base_knots, [base_count - 1.0]])
-    other_knots = np.concatenate([[0.0], other_knots, [other_count - 1.0]])
-    keep = np.concatenate([[True], np.diff(base_knots) > 0.0])  # a strike on the first or last frame
-    return np.clip(np.interp(frames, base_knots[keep], other_knots[keep]), 0.0, other_count - 1.0)
+    # The ends pair with the ends, unless a strike falls on them (then the strike pairing holds).
+    if base_knots[0] > 0.0:
+        base_knots, other_knots = np.concatenate([[0.0], base_knots]), np.concatenate([[0.0], other_knots])
+    if base_knots[-1] < base_count - 1.0:
+        base_knots = np.concatenate([base_knots, [base_count - 1.0]])
+        other_knots = np.concatenate([other_knots, [other_count - 1.0]])
+    return np.clip(np.interp(frames, base_knots, other_knots), 0.0, other_count - 1.0)
 
 
 def _paired_positions(base_cycles, base_count: int, other_cycles, other_count: int) -> np.ndarray:
