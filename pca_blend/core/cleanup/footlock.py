@@ -3,25 +3,27 @@
 The blend takes the base clip's root path, but its legs step as the recipe says, so a foot
 that should stand slides. For every contact run of a foot (the base clip's contacts), the
 foot's pose at the run's middle frame *in the result* is its planted pose: the ankle point
-and the foot's global orientation, both held over the whole run. (The height is the
-result's own there, not the base clip's ground: the result has the base's root path, so the
-two differ only by the blend's change of leg pose, and the result's own keeps the foot
-where its leg put it.) On each contact frame the hip and knee turn so that the ankle reaches
-the planted point: an analytic two-bone solve in the plane of the leg, bone lengths
-untouched, the knee bending to the side it bent before. The ankle's local rotation is then
-set so that the foot keeps the planted orientation.
+and the foot's global orientation, both held over the whole run. (The result has the base's
+root path, so the two differ only by the blend's change of leg pose, and the result's own
+keeps the foot where its leg put it.) A planted pose that would put the ankle or the toe
+point more than ``max_sink`` leg lengths below its floor (the base clip's ground level of
+that point) is raised until it does not. On each contact frame the hip and knee turn so that
+the ankle reaches the planted point (``legik``: bone lengths untouched, the knee bending
+about its usual hinge axis), and the ankle's local rotation is set so that the foot keeps
+the planted orientation.
 
-A target near full stretch is approached softly (``SOFT_REACH``): an exact solve's knee
-angle goes as the square root of the reach left, so it would snap straight. Where a nearly
-straight stance leg cannot reach, the root comes down first (its Y position channel, by up
-to ``max_root_drop`` of the shorter leg), so that the target lies short of the soft zone;
-what still lies beyond is reached for as far as the leg goes, never with NaN.
+Where a stance leg cannot reach even nearly straight, the motion root comes down along the
+up axis, by at most ``max_root_drop`` of the shorter leg. The drop is a smooth upper
+envelope (``envelope.upper_envelope``) of what the contact frames need: at least the need on
+every frame, zero on frames far from any need, and slow, so the root does not bob.
 
 Over ``ease_frames`` frames before and after each run the hip's and knee's local rotations
 take the solve's change at the run's nearest end frame, scaled smoothly from 1 to 0, and the
-foot turns from the planted orientation back to its own; the root's drop fades over as
-many frames. So nothing pops, and a leg never swings through a straight knee the way a
-solve for a far target would make it. File axes: Y is up.
+foot turns from the planted orientation back to its own. So nothing pops, and a leg never
+swings through a straight knee the way a solve for a far target would make it. Last, a foot
+off its runs that the blend, the ease or the drop takes more than ``max_sink`` below its
+floor is raised to it, the hip and knee turning to lift it and the foot keeping its
+orientation.
 """
 
 from __future__ import annotations
@@ -30,40 +32,49 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import PcaBlendError
+from ..gait.contacts import GROUND_PERCENTILE, GROUND_SPREAD, Foot, _runs, find_feet, foot_points, leg_length
+from ..motion.clip import POSITION_CHANNELS, Clip
+from ..motion.kinematics import joint_transforms
 from ..rotations import so3
 from ..rotations.euler import TAU, matrix_to_euler
-from ..motion.clip import Clip
-from ..gait.contacts import Foot, _runs, find_feet, leg_length
-from ..errors import PcaBlendError
-from ..motion.kinematics import joint_transforms
+from .envelope import upper_envelope
+from .legik import SOFT_REACH, hinge_axis, solve_leg, transpose
 
-EASE_SECONDS = 0.1  # default length of the ease in and out
+# Measured on the samples and the three CMU pairs (README): a 0.1 s ease turned the knee up
+# to 2.3 times as fast as the inputs' fastest knee, 0.2 s keeps it within 1.5 times.
+EASE_SECONDS = 0.2
 MIN_EASE_FRAMES = 2
 DEFAULT_MAX_ROOT_DROP = 0.05  # leg lengths (the issue: up to 5%)
-# With the knee this close to straight (sine of its bend), its own bend axis is a poor guide
-# and the leg's usual one (averaged over the clip, in the thigh's frame) takes over.
-_BEND_AXIS_BLEND = 0.05
-# Soft reach (fraction of the leg's reach): a target within this much of full stretch is
-# approached ever more slowly, never quite reached, so a knee near straight does not snap
-# (an exact solve's knee angle goes as the square root of what is left of the reach).
-SOFT_REACH = 0.02
+MAX_SINK = 0.02  # leg lengths a foot may stand below its floor (the issue: 2%)
+# Half width of the root drop's envelope window. Measured: the need comes back at every
+# step's double support; half widths of 0.1, 0.15, 0.2 and 0.25 s gave the result up to 2.4,
+# 1.7, 1.3 and 1.04 times the base's vertical root acceleration (95th percentile).
+DROP_SECONDS = 0.25
+UP_AXES = ("y", "z")
 _TINY = 1e-12
-_UP = np.array([0.0, 1.0, 0.0])
 
 
 @dataclass(frozen=True)
 class FootLock:
-    """The clip with its feet planted, and what was done to it."""
+    """The clip with its feet planted, and what was done to it. Arrays over feet follow the
+    order of the ``feet`` passed in."""
 
     clip: Clip
-    ease: np.ndarray  # (F, 2) bool, [left, right]: frames easing into or out of a run
-    root_drop: np.ndarray  # (F,) how far the root was lowered, file units (>= 0)
-    targets: np.ndarray  # (F, 2, 3) planted ankle point on each contact frame, NaN elsewhere
-    unreached: np.ndarray  # (F, 2) bool: contact frames whose target lay beyond the soft reach
+    ease: np.ndarray  # (F, feet) bool: frames easing into or out of a run
+    root_drop: np.ndarray  # (F,) how far the motion root was lowered along up, file units (>= 0)
+    need: np.ndarray  # (F,) the drop the contact frames asked for, within the limit
+    targets: np.ndarray  # (F, feet, 3) each run's planted ankle point on its frames, NaN elsewhere
+    lift: np.ndarray  # (F, feet) how far the foot was raised to stay out of the floor, file units
+    unreached: np.ndarray  # (F, feet) bool: contact frames whose target lay beyond the soft reach
     ease_frames: int  # the ease length used
+    drop_frames: int  # half width of the root drop's envelope window, frames
+    root: int  # the joint whose position channels carry the drop
+    up: str  # 'y' or 'z'
     locked_frames: int  # foot-frames held planted (the contact frames)
     eased_frames: int  # foot-frames in an ease
     unreached_frames: int  # foot-frames of ``unreached``
+    notes: tuple[str, ...] = ()  # what could not be done, for the report
 
     @property
     def max_root_drop(self) -> float:
@@ -75,25 +86,35 @@ def default_ease_frames(frame_time: float) -> int:
     return max(MIN_EASE_FRAMES, int(round(EASE_SECONDS / frame_time)))
 
 
-# -- rotations ------------------------------------------------------------------------------
+def default_drop_frames(frame_time: float) -> int:
+    """round(DROP_SECONDS / frame_time), at least 1."""
+    return max(1, int(round(DROP_SECONDS / frame_time)))
 
 
-def _normalise(vectors: np.ndarray) -> np.ndarray:
-    norm = np.linalg.norm(vectors, axis=-1, keepdims=True)
-    return vectors / np.maximum(norm, _TINY)
+def up_vector(up: str) -> np.ndarray:
+    """(3,) the file's unit up axis: 'y' (BVH's convention) or 'z'."""
+    if up not in UP_AXES:
+        raise PcaBlendError(f"up axis {up!r} is not 'y' or 'z'")
+    return np.eye(3)[1 if up == "y" else 2]
 
 
-def _frame(first: np.ndarray, second: np.ndarray) -> np.ndarray:
-    """(..., 3, 3) orthonormal basis (columns): ``first``'s direction, then ``second`` made
-    perpendicular to it, then their cross product."""
-    x = _normalise(first)
-    y = _normalise(second - np.sum(second * x, axis=-1, keepdims=True) * x)
-    return np.stack([x, y, np.cross(x, y)], axis=-1)
+def top_joint(clip: Clip) -> int:
+    """The first joint without a parent."""
+    return next(i for i, joint in enumerate(clip.skeleton.joints) if joint.parent < 0)
 
 
-def _rotation_between_frames(old: np.ndarray, new: np.ndarray) -> np.ndarray:
-    """The rotation Q with Q @ old = new for two orthonormal bases."""
-    return new @ np.swapaxes(old, -1, -2)
+def ground_levels(clip: Clip, feet: tuple[Foot, ...], up: str = "y") -> np.ndarray:
+    """(feet, 2) ground level of each foot's ankle and toe point along ``up``: the
+    GROUND_PERCENTILE of its heights over the clip, as the contacts take it (a foot that never
+    comes down takes the lowest foot's level)."""
+    axis = int(np.argmax(up_vector(up)))
+    if clip.frame_count == 0 or not feet:
+        raise PcaBlendError(f"clip {clip.name!r} has no frames or no feet to find the floor of")
+    heights = np.stack([foot_points(clip, foot)[..., axis] for foot in feet], axis=1)  # (F, feet, 2)
+    ground = np.percentile(heights, GROUND_PERCENTILE, axis=0)
+    leg = float(np.mean([leg_length(clip.skeleton, foot) for foot in feet]))
+    shared = ground.min(axis=0)
+    return np.where(ground - shared > GROUND_SPREAD * leg, shared, ground)
 
 
 def _nearest_triples(matrices: np.ndarray, order: str, reference: np.ndarray) -> np.ndarray:
@@ -109,7 +130,7 @@ def _nearest_triples(matrices: np.ndarray, order: str, reference: np.ndarray) ->
     return np.where(closer_twin[..., None], twin, own)
 
 
-# -- the legs -------------------------------------------------------------------------------
+# -- the skeleton ---------------------------------------------------------------------------
 
 
 def _rotation_columns(clip: Clip, joint: int) -> tuple[list[int], str]:
@@ -127,6 +148,7 @@ def _rotation_columns(clip: Clip, joint: int) -> tuple[list[int], str]:
 
 
 def _below(skeleton, joint: int, ancestor: int) -> bool:
+    """Whether ``joint`` is ``ancestor`` or hangs below it."""
     while joint >= 0:
         if joint == ancestor:
             return True
@@ -142,21 +164,42 @@ def _check_leg(clip: Clip, foot: Foot) -> None:
         raise PcaBlendError(f"joints {names} do not form a leg (hip above knee above ankle)")
 
 
-def _root_y_column(clip: Clip) -> int | None:
-    skeleton = clip.skeleton
-    root = next(i for i, joint in enumerate(skeleton.joints) if joint.parent < 0)
-    for column, channel in zip(skeleton.channel_columns(root), skeleton.joints[root].channels):
-        if channel == "Yposition":
-            return column
-    return None
-
-
 def _parent_orientation(clip: Clip, orientations: np.ndarray, joint: int, frames: np.ndarray) -> np.ndarray:
-    """(len(frames), 3, 3) global orientation of a joint's parent (the identity above the root)."""
+    """(len(frames), 3, 3) global orientation of a joint's parent (the identity above the top)."""
     parent = clip.skeleton.joints[joint].parent
     if parent < 0:
         return np.broadcast_to(np.eye(3), (len(frames), 3, 3))
     return orientations[frames, parent]
+
+
+def _root_carrier(clip: Clip, orientations: np.ndarray, root: int, feet, up: np.ndarray):
+    """How the root's position channels carry a drop along world up: (columns, (F, k) change
+    of each channel per unit of drop), or a note saying why they cannot.
+
+    A drop d moves the root by -d up in the world, which is -d R_parent^T up in its parent's
+    frame (a still top joint above it may be turned); the channels must span that direction
+    on every frame, and every leg must hang below the root.
+    """
+    skeleton = clip.skeleton
+    name = skeleton.joints[root].name
+    outside = [skeleton.joints[foot.hip].name for foot in feet if not _below(skeleton, foot.hip, root)]
+    if outside:
+        return f"root not lowered: the legs at {outside} do not hang below the motion root '{name}'"
+    frames = np.arange(clip.frame_count)
+    local_up = np.einsum("fji,j->fi", _parent_orientation(clip, orientations, root, frames), up)
+    columns, axes = [], []
+    for column, channel in zip(skeleton.channel_columns(root), skeleton.joints[root].channels):
+        if channel in POSITION_CHANNELS:
+            columns.append(column)
+            axes.append(POSITION_CHANNELS.index(channel))
+    missing = [axis for axis in range(3) if axis not in axes]
+    if clip.frame_count and np.abs(local_up[:, missing]).max(initial=0.0) > 1e-9:
+        have = ", ".join(POSITION_CHANNELS[axis] for axis in axes) or "no position channels"
+        return f"root not lowered: the motion root '{name}' has {have}, which cannot move it along the up axis"
+    return columns, -local_up[:, axes]
+
+
+# -- the plan of each foot --------------------------------------------------------------------
 
 
 def _smoothstep(x: np.ndarray) -> np.ndarray:
@@ -164,152 +207,109 @@ def _smoothstep(x: np.ndarray) -> np.ndarray:
     return x * x * (3.0 - 2.0 * x)
 
 
-def _run_weights(contact: np.ndarray, ease_frames: int) -> tuple[list[tuple[int, int]], np.ndarray]:
-    """Contact runs of one foot and (R, F) each run's weight on every frame: 1 on the run,
-    falling smoothly to 0 over ``ease_frames`` frames either side."""
+@dataclass(frozen=True)
+class _Plan:
+    """One foot's runs, their planted frames and every frame's weight towards each run."""
+
+    runs: list[tuple[int, int]]
+    middles: list[int]  # the frame of each run whose pose is planted
+    weights: np.ndarray  # (R, F): 1 on the run, easing to 0 either side; they sum to at most 1
+
+
+def _plan(contact: np.ndarray, ease_frames: int) -> _Plan:
+    """The runs of one foot with their weights, falling smoothly to 0 over ``ease_frames``
+    frames either side of each run, or over the gap to the next run where that is shorter.
+
+    With the gap's g frames as the ease on both sides, a frame d frames after one run is
+    g + 1 - d before the next, and the two weights S(1 - x) and S(x) (x = d / (g + 1),
+    S the smoothstep, S(1 - x) = 1 - S(x)) sum to exactly 1: the leg goes from one run's
+    pose to the next's. With longer gaps they sum to less, and never jump at a run's edge.
+    """
     runs = _runs(contact)
     frames = np.arange(contact.shape[0])
     weights = np.zeros((len(runs), contact.shape[0]))
     for r, (start, stop) in enumerate(runs):
-        distance = np.maximum(start - frames, frames - (stop - 1)).clip(min=0)
-        weights[r] = np.where(distance <= ease_frames, _smoothstep(1.0 - distance / (ease_frames + 1.0)), 0.0)
-    return runs, weights
-
-
-@dataclass(frozen=True)
-class _Plan:
-    """One foot's runs, their planted poses and every frame's weight towards each run."""
-
-    runs: list[tuple[int, int]]
-    middles: list[int]  # the frame of each run whose pose is planted
-    weights: np.ndarray  # (R, F), scaled so that off the runs they sum to at most 1
-
-
-def _plan(contact: np.ndarray, ease_frames: int) -> _Plan:
-    """The runs of one foot with their weights; where two runs' eases overlap (a short gap)
-    and their weights sum above 1, they are scaled to sum to 1."""
-    runs, weights = _run_weights(contact, ease_frames)
-    if runs:
-        total = weights.sum(axis=0)
-        weights = weights * np.where(total > 1.0, 1.0 / np.maximum(total, _TINY), 1.0)
+        before = min(ease_frames, start - runs[r - 1][1]) if r > 0 else ease_frames
+        after = min(ease_frames, runs[r + 1][0] - stop) if r + 1 < len(runs) else ease_frames
+        for distance, ease in ((start - frames, before), (frames - (stop - 1), after)):
+            side = (distance > 0) & (distance <= ease)
+            weights[r, side] = _smoothstep(1.0 - distance[side] / (ease + 1.0))
+        weights[r, start:stop] = 1.0
     return _Plan(runs, [(start + stop - 1) // 2 for start, stop in runs], weights)
 
 
-def _bend_axes(thigh: np.ndarray, shin: np.ndarray, hip_orientation: np.ndarray) -> np.ndarray:
-    """(F, 3) unit axis the knee bends about (thigh x shin, the side the knee bent to).
-
-    "Backwards" is against the leg's usual axis (the bend-weighted mean of thigh x shin in
-    the thigh's frame, over the clip): a knee the blend bent backwards is mirrored to bend
-    forwards by as much, so the solve never folds it the wrong way. Near a straight knee
-    the usual axis takes over, which keeps the axis continuous.
-    """
-    cross = np.cross(thigh, shin) / np.maximum(
-        np.linalg.norm(thigh, axis=-1) * np.linalg.norm(shin, axis=-1), _TINY
-    )[:, None]
-    local = np.einsum("fji,fj->fi", hip_orientation, cross).sum(axis=0)
-    if np.linalg.norm(local) < _TINY:  # never bent: any axis across the thigh
-        thigh_local = np.einsum("fji,fj->fi", hip_orientation, thigh).mean(axis=0)
-        local = np.cross(thigh_local, np.eye(3)[np.argmin(np.abs(thigh_local))])
-    usual = np.einsum("fij,j->fi", hip_orientation, local / np.linalg.norm(local))
-    along = np.sum(cross * usual, axis=-1, keepdims=True)
-    return _normalise(cross - 2.0 * np.minimum(along, 0.0) * usual + _BEND_AXIS_BLEND * usual)
+def _sink(ankle: np.ndarray, toe: np.ndarray, floor: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """(...) how far the lower of the ankle and toe points (..., 3) lies below its floor
+    (floor[0] for the ankle, floor[1] for the toe); negative above it."""
+    return np.maximum(floor[0] - ankle @ up, floor[1] - toe @ up)
 
 
-def _required_drop(hip: np.ndarray, target: np.ndarray, reach: float) -> np.ndarray:
+def _planted_lift(frames: np.ndarray, middle: int, ankle: np.ndarray, orientation: np.ndarray, toe: np.ndarray,
+                  floor: np.ndarray, allowed: float, up: np.ndarray, hold: bool) -> float:
+    """How far one run's planted ankle point must rise for neither point of the foot to lie
+    more than ``allowed`` below its floor on any frame of the run (the foot held as planted,
+    or turned as its own with ``hold`` off; joints below the ankle as they are)."""
+    local_toe = np.einsum("fji,fj->fi", orientation[frames], toe[frames] - ankle[frames])
+    turned = np.broadcast_to(orientation[middle], (len(frames), 3, 3)) if hold else orientation[frames]
+    toe_points = ankle[middle] + np.einsum("fij,fj->fi", turned, local_toe)
+    return max(0.0, float(_sink(ankle[middle], toe_points, floor, up).max()) - allowed)
+
+
+# -- the root --------------------------------------------------------------------------------
+
+
+def _required_drop(hip: np.ndarray, target: np.ndarray, reach: float, up: np.ndarray) -> np.ndarray:
     """(F,) how far the hip must come down for ``target`` to lie within ``reach`` of it (0
     when it does already; the drop that brings it nearest when no drop is enough)."""
     relative = target - hip
-    horizontal = np.hypot(relative[:, 0], relative[:, 2])
+    height = relative @ up
+    horizontal = np.linalg.norm(relative - height[:, None] * up, axis=-1)
     vertical = np.sqrt(np.maximum(reach**2 - horizontal**2, 0.0))
-    # Lowered by d the hip sees the target at height relative_y + d; within reach when that
-    # is at least -vertical. Out of reach at any height, the best is the target's own height.
-    return np.maximum(-vertical - relative[:, 1], 0.0)
+    # Lowered by d the hip sees the target at height + d; within reach when that is at least
+    # -vertical. Out of reach at any height, the best is the target's own height.
+    return np.maximum(-vertical - height, 0.0)
 
 
-def _ease_drop(need: np.ndarray, ease_frames: int) -> np.ndarray:
-    """(F,) root drop at least ``need`` everywhere, each frame's need faded out smoothly over
-    ``ease_frames`` frames either side (a running maximum of smooth bumps)."""
-    drop = need.copy()
-    frame_count = need.shape[0]
-    for distance in range(1, ease_frames + 1):
-        weight = float(_smoothstep(np.array(1.0 - distance / (ease_frames + 1.0))))
-        if distance >= frame_count:
-            break
-        drop[distance:] = np.maximum(drop[distance:], weight * need[:-distance])
-        drop[:-distance] = np.maximum(drop[:-distance], weight * need[distance:])
-    return drop
+def _leg_reach(positions: np.ndarray, foot: Foot) -> float:
+    """Thigh plus shin, from the clip's own joint positions (the bones' lengths as posed)."""
+    thigh = np.linalg.norm(positions[:, foot.knee] - positions[:, foot.hip], axis=-1)
+    shin = np.linalg.norm(positions[:, foot.ankle] - positions[:, foot.knee], axis=-1)
+    return float(np.min(thigh + shin))
 
 
-def _soft_reach(distance: np.ndarray, longest: np.ndarray) -> np.ndarray:
-    """The distance the solve aims at: ``distance`` up to ``longest * (1 - SOFT_REACH)``,
-    then ``longest - soft * exp(-(distance - start) / soft)``: slope 1 where it starts, and
-    it comes ever closer to full stretch without reaching it."""
-    soft = SOFT_REACH * longest
-    start = longest - soft
-    excess = np.maximum(distance - start, 0.0)
-    softened = longest - soft * np.exp(-excess / np.maximum(soft, _TINY))
-    return np.where(distance > start, softened, distance)
-
-
-def _solve_leg(hip, knee, ankle, target, bend_axis):
-    """Two-bone IK: rotations (F, 3, 3) Q_hip, Q_knee to apply (on the left) to the global
-    orientations of the hip and of the knee, so that the ankle reaches ``target``, and
-    whether the target was out of reach.
-
-    The leg's plane holds the hip-to-target line and is the one nearest the knee's own bend
-    plane; the knee lies in it on the side it bent to (law of cosines for the angle at the
-    hip), so the knee angle follows the target continuously.
-    """
-    thigh, shin = knee - hip, ankle - knee
-    upper = np.linalg.norm(thigh, axis=-1)
-    lower = np.linalg.norm(shin, axis=-1)
-    to_target = target - hip
-    distance = np.linalg.norm(to_target, axis=-1)
-    # A target on the hip itself has no direction: keep the ankle's.
-    line = np.where((distance > _TINY)[:, None], to_target, ankle - hip)
-    line = _normalise(line)
-    longest = upper + lower
-    shortest = np.abs(upper - lower)
-    reach = np.clip(_soft_reach(distance, longest), shortest, longest)
-    unreached = reach < distance - 1e-9 * longest
-    # The leg's plane: normal to the line, nearest the knee's bend axis.
-    normal = bend_axis - np.sum(bend_axis * line, axis=-1, keepdims=True) * line
-    fallback = np.cross(line, thigh)
-    normal = np.where((np.linalg.norm(normal, axis=-1) > 1e-9)[:, None], normal, fallback)
-    normal = _normalise(normal)
-    side = np.cross(line, normal)  # towards the knee (thigh x shin points along the normal)
-    cos_hip = np.clip((upper**2 + reach**2 - lower**2) / np.maximum(2.0 * upper * reach, _TINY), -1.0, 1.0)
-    sin_hip = np.sqrt(1.0 - cos_hip**2)
-    new_thigh = upper[:, None] * (cos_hip[:, None] * line + sin_hip[:, None] * side)
-    new_shin = reach[:, None] * line - new_thigh
-    # The hip turns the thigh onto its new direction and the old bend axis onto the plane's
-    # normal (the axis is across the thigh); then the knee turns about that normal.
-    q_hip = _rotation_between_frames(_frame(thigh, bend_axis), _frame(new_thigh, normal))
-    turned_shin = np.einsum("fij,fj->fi", q_hip, shin)
-    # The shin's own direction goes exactly onto the new one (so the ankle lands on the
-    # target); the normal comes along as nearly as the shin's direction allows.
-    q_knee = _rotation_between_frames(_frame(turned_shin, normal), _frame(new_shin, normal))
-    return q_hip, q_knee, unreached
+# -- the legs -------------------------------------------------------------------------------
 
 
 def _eased_turns(plan: _Plan, frames: np.ndarray, at_edge) -> np.ndarray:
     """(len(frames), 3) rotation vectors on the ease frames ``frames``: each nearby run's
-    ``at_edge(edge_frame)`` (3,) weighted by the run's weight there, the edge being the run's
-    first frame for the frames before it and its last frame for those after it."""
+    ``at_edge(edge_frame, frames_near)`` ((n, 3) or (3,)) weighted by the run's weight there,
+    the edge being the run's first frame for the frames before it and its last frame for
+    those after it."""
     turns = np.zeros((len(frames), 3))
     for r, (start, stop) in enumerate(plan.runs):
         weight = plan.weights[r, frames]
         for edge, side in ((start, frames < start), (stop - 1, frames >= stop)):
             near = side & (weight > 0.0)
             if np.any(near):
-                turns[near] += weight[near, None] * at_edge(edge)
+                turns[near] += weight[near, None] * at_edge(edge, frames[near])
     return turns
 
 
+def _hinge(positions: np.ndarray, orientations: np.ndarray, foot: Foot) -> np.ndarray:
+    """(F, 3) the knee's hinge axis in world axes, turned with the thigh."""
+    local = hinge_axis(positions[:, foot.knee] - positions[:, foot.hip],
+                       positions[:, foot.ankle] - positions[:, foot.knee], orientations[:, foot.hip])
+    return orientations[:, foot.hip] @ local
+
+
 def _lock_leg(clip: Clip, positions: np.ndarray, orientations: np.ndarray, foot: Foot, plan: _Plan,
-              contact: np.ndarray, target: np.ndarray, drop: np.ndarray, hold_orientation: bool):
+              contact: np.ndarray, target: np.ndarray, goal: np.ndarray | None, lowering: np.ndarray):
     """The frames of one leg's runs and eases, the leg's new local rotations there (hip,
-    knee, ankle; each (len(frames), 3, 3)), and the contact frames left out of reach."""
+    knee, ankle; each (len(frames), 3, 3)), and the contact frames left out of reach.
+
+    ``target`` (F, 3) and ``goal`` (F, 3, 3) are the ankle's point and the foot's orientation
+    on the contact frames (``goal`` None: the foot's own on every frame); ``lowering`` (F, 3)
+    is how the root's drop moves the leg."""
     frame_count = clip.frame_count
     frames = np.flatnonzero(plan.weights.sum(axis=0) > 0.0) if plan.runs else np.zeros(0, dtype=int)
     locked = contact[frames]
@@ -319,23 +319,20 @@ def _lock_leg(clip: Clip, positions: np.ndarray, orientations: np.ndarray, foot:
     ankle_parent = _parent_orientation(clip, orientations, foot.ankle, frames)
     hip_global, knee_global = orientations[frames, foot.hip], orientations[frames, foot.knee]
     ankle_global = orientations[frames, foot.ankle]
-    hip_local = _transpose(hip_parent) @ hip_global
-    knee_local = _transpose(knee_parent) @ knee_global
+    hip_local = transpose(hip_parent) @ hip_global
+    knee_local = transpose(knee_parent) @ knee_global
 
     # Contact frames: the IK on the lowered leg, kept as changes D of the local rotations
     # (local_new = local @ D). The hip's parent does not turn; the knee's turns by q_hip, so
     # D_knee = knee^T q_hip^T q_knee q_hip knee (globals).
-    lowered = drop[on, None] * _UP
-    bend = _bend_axes(positions[:, foot.knee] - positions[:, foot.hip],
-                      positions[:, foot.ankle] - positions[:, foot.knee], orientations[:, foot.hip])
-    q_hip, q_knee, unreached = _solve_leg(
-        positions[on, foot.hip] - lowered, positions[on, foot.knee] - lowered,
-        positions[on, foot.ankle] - lowered, target[on], bend[on],
+    q_hip, q_knee, unreached = solve_leg(
+        positions[on, foot.hip] + lowering[on], positions[on, foot.knee] + lowering[on],
+        positions[on, foot.ankle] + lowering[on], target[on], _hinge(positions, orientations, foot)[on],
     )
     change_hip = np.empty((frame_count, 3, 3))
     change_knee = np.empty((frame_count, 3, 3))
-    change_hip[on] = _transpose(hip_global[locked]) @ q_hip @ hip_global[locked]
-    change_knee[on] = _transpose(knee_global[locked]) @ _transpose(q_hip) @ q_knee @ q_hip @ knee_global[locked]
+    change_hip[on] = transpose(hip_global[locked]) @ q_hip @ hip_global[locked]
+    change_knee[on] = transpose(knee_global[locked]) @ transpose(q_hip) @ q_knee @ q_hip @ knee_global[locked]
 
     # Ease frames: the nearest run ends' changes, weighted (a bent knee never snaps straight
     # the way a solve for a target out of reach would make it), and the foot turned towards
@@ -343,118 +340,207 @@ def _lock_leg(clip: Clip, positions: np.ndarray, orientations: np.ndarray, foot:
     new_hip_local, new_knee_local, ankle_goal = hip_local.copy(), knee_local.copy(), ankle_global.copy()
     new_hip_local[locked] = hip_local[locked] @ change_hip[on]
     new_knee_local[locked] = knee_local[locked] @ change_knee[on]
-    new_hip_local[~locked] = hip_local[~locked] @ so3.exp(_eased_turns(plan, off, lambda edge: so3.log(change_hip[edge])))
-    new_knee_local[~locked] = knee_local[~locked] @ so3.exp(_eased_turns(plan, off, lambda edge: so3.log(change_knee[edge])))
-    if hold_orientation:
-        turn = np.zeros((len(off), 3))
-        for r, middle in enumerate(plan.middles):
-            (start, stop), weight = plan.runs[r], plan.weights[r, off]
-            near = weight > 0.0
-            relative = _transpose(ankle_global[~locked][near]) @ orientations[middle, foot.ankle]
-            turn[near] += weight[near, None] * so3.log(relative)
-            ankle_goal[(frames >= start) & (frames < stop)] = orientations[middle, foot.ankle]
-        ankle_goal[~locked] = ankle_global[~locked] @ so3.exp(turn)
+    hip_turn = _eased_turns(plan, off, lambda edge, near: so3.log(change_hip[edge]))
+    knee_turn = _eased_turns(plan, off, lambda edge, near: so3.log(change_knee[edge]))
+    new_hip_local[~locked] = hip_local[~locked] @ so3.exp(hip_turn)
+    new_knee_local[~locked] = knee_local[~locked] @ so3.exp(knee_turn)
+    if goal is not None:
+        ankle_goal[locked] = goal[on]
+        own = orientations[:, foot.ankle]
+        foot_turn = _eased_turns(plan, off, lambda edge, near: so3.log(transpose(own[near]) @ goal[edge]))
+        ankle_goal[~locked] = ankle_global[~locked] @ so3.exp(foot_turn)
 
     # The ankle's local rotation that gives the foot its goal orientation under the new leg
     # (joints between hip and knee, or knee and ankle, ride along rigidly).
     new_hip_global = hip_parent @ new_hip_local
-    new_knee_global = new_hip_global @ _transpose(hip_global) @ knee_parent @ new_knee_local
-    new_ankle_parent = new_knee_global @ _transpose(knee_global) @ ankle_parent
-    new_ankle_local = _transpose(new_ankle_parent) @ ankle_goal
+    new_knee_global = new_hip_global @ transpose(hip_global) @ knee_parent @ new_knee_local
+    new_ankle_parent = new_knee_global @ transpose(knee_global) @ ankle_parent
+    new_ankle_local = transpose(new_ankle_parent) @ ankle_goal
     return frames, (new_hip_local, new_knee_local, new_ankle_local), on[unreached]
+
+
+def _write_leg(motion: np.ndarray, columns, frames: np.ndarray, locals_) -> None:
+    """Write a leg's new local rotations (hip, knee, ankle) on ``frames`` as Euler triples on
+    the branch of the channels they replace."""
+    for (joint_columns, order), local in zip(columns, locals_):
+        block = np.ix_(frames, joint_columns)
+        motion[block] = _nearest_triples(local, order, motion[block])
+
+
+def _keep_out_of_floor(clip: Clip, feet, leg_columns, contacts: np.ndarray, floor: np.ndarray, allowed: float,
+                       up: np.ndarray, lift: np.ndarray) -> np.ndarray:
+    """Motion of ``clip`` with every foot off its contact runs raised to at most ``allowed``
+    below its floor: on such frames the ankle's point is its own raised by what the foot sinks
+    beyond the allowance, the hip and knee turn to reach it, and the foot keeps its global
+    orientation. ``lift`` (F, feet) records the raise."""
+    positions, orientations = joint_transforms(clip)
+    motion = clip.motion.copy()
+    for k, foot in enumerate(feet):
+        sink = _sink(positions[:, foot.ankle], foot_points(clip, foot)[:, 1], floor[k], up)
+        raise_by = np.where(contacts[:, k], 0.0, np.maximum(sink - allowed, 0.0))
+        frames = np.flatnonzero(raise_by > 0.0)
+        if not frames.size:
+            continue
+        lift[frames, k] = raise_by[frames]
+        ankle = positions[frames, foot.ankle]
+        q_hip, q_knee, _ = solve_leg(positions[frames, foot.hip], positions[frames, foot.knee], ankle,
+                                     ankle + raise_by[frames, None] * up, _hinge(positions, orientations, foot)[frames])
+        hip_parent = _parent_orientation(clip, orientations, foot.hip, frames)
+        knee_parent = _parent_orientation(clip, orientations, foot.knee, frames)
+        ankle_parent = _parent_orientation(clip, orientations, foot.ankle, frames)
+        hip_global, knee_global = orientations[frames, foot.hip], orientations[frames, foot.knee]
+        # Joints between the hip and the knee turn with the hip, those between the knee and the
+        # ankle with the knee; the foot keeps its global orientation.
+        hip_local = transpose(hip_parent) @ q_hip @ hip_global
+        knee_local = transpose(knee_parent) @ transpose(q_hip) @ q_knee @ q_hip @ knee_global
+        ankle_local = transpose(q_knee @ q_hip @ ankle_parent) @ orientations[frames, foot.ankle]
+        _write_leg(motion, leg_columns[k], frames, (hip_local, knee_local, ankle_local))
+    return motion
+
+
+def _planted_poses(clip: Clip, positions, orientations, feet, plans, floor: np.ndarray, allowed: float,
+                   up: np.ndarray, hold: bool):
+    """(F, feet, 3) planted ankle points and (F, feet, 3, 3) foot orientations on each run's
+    frames (NaN and the identity elsewhere), and (F, feet) how far each run was lifted."""
+    shape = (clip.frame_count, len(feet))
+    targets = np.full(shape + (3,), np.nan)
+    goals = np.broadcast_to(np.eye(3), shape + (3, 3)).copy()
+    lift = np.zeros(shape)
+    for k, (foot, plan) in enumerate(zip(feet, plans)):
+        ankle, orientation = positions[:, foot.ankle], orientations[:, foot.ankle]
+        toe = foot_points(clip, foot)[:, 1]
+        for (start, stop), middle in zip(plan.runs, plan.middles):
+            run = np.arange(start, stop)
+            lift[run, k] = _planted_lift(run, middle, ankle, orientation, toe, floor[k], allowed, up, hold)
+            targets[run, k] = ankle[middle] + lift[run, k, None] * up
+            goals[run, k] = orientation[middle]
+    return targets, goals, lift
+
+
+def _drop_needed(positions, feet, contacts: np.ndarray, targets: np.ndarray, limit: float,
+                 up: np.ndarray) -> np.ndarray:
+    """(F,) how far the root must come down on each contact frame for every standing foot's
+    target to lie short of the soft reach (then it is reached exactly), at most ``limit``."""
+    need = np.zeros(contacts.shape[0])
+    for k, foot in enumerate(feet):
+        on = np.flatnonzero(contacts[:, k])
+        reach = _leg_reach(positions, foot) * (1.0 - SOFT_REACH)
+        required = _required_drop(positions[on, foot.hip], targets[on, k], reach, up)
+        need[on] = np.maximum(need[on], np.minimum(required, limit))
+    return need
+
+
+def _checked_floor(floor, feet) -> np.ndarray:
+    floor = np.asarray(floor, dtype=float)
+    if floor.ndim == 1:
+        floor = np.repeat(floor[:, None], 2, axis=1)
+    if floor.shape != (len(feet), 2) or not np.isfinite(floor).all():
+        raise PcaBlendError(
+            f"floor of shape {floor.shape} does not fit {len(feet)} feet: give one height a foot, "
+            "or an ankle and a toe height a foot"
+        )
+    return floor
 
 
 def lock_feet(
     clip: Clip,
     contacts: np.ndarray,
-    feet: tuple[Foot, Foot] | None = None,
+    feet: tuple[Foot, ...] | None = None,
     *,
+    up: str = "y",
+    root: int | None = None,
+    floor: np.ndarray | None = None,
     ease_frames: int | None = None,
+    drop_frames: int | None = None,
     max_root_drop: float = DEFAULT_MAX_ROOT_DROP,
+    max_sink: float = MAX_SINK,
     hold_orientation: bool = True,
 ) -> FootLock:
     """``clip`` with each foot held planted over its contact runs (module docstring).
 
-    ``contacts`` (F, 2) are the base clip's, [left, right]; ``ease_frames`` defaults to
-    ``default_ease_frames(clip.frame_time)``; ``max_root_drop`` is in leg lengths (the shorter leg's). With
-    ``hold_orientation`` off the foot keeps the result's own orientation on every frame (it
-    may roll about the planted ankle) instead of the planted one. Only the hip, knee and
-    ankle rotation channels of the legs and the root's Y position change, and only on frames
-    of a run or an ease.
-
-    On a contact frame the IK puts the ankle on the planted point, as far as the leg
-    reaches. On an ease frame the hip's and knee's local rotations take the IK's change at
-    the nearest end of the run, scaled by the run's weight there.
+    ``contacts`` (F, len(feet)) are the base clip's, one column a foot in the order of
+    ``feet`` (default ``find_feet``). ``up`` is the file's up axis, 'y' or 'z'; ``root`` the
+    joint whose position channels carry the root's drop (default the top joint). ``floor``
+    is each foot's ground level along up, (feet,) or (feet, 2) for the ankle and the toe
+    point (pass the base clip's ``ground_levels``; default this clip's own). ``ease_frames``
+    defaults to ``default_ease_frames(clip.frame_time)``, ``drop_frames`` (half width of the
+    drop's envelope window) to ``default_drop_frames``; ``max_root_drop`` and ``max_sink`` are
+    in leg lengths (the shorter leg's). With ``hold_orientation`` off the foot keeps the
+    result's own orientation on every frame (it may roll about the planted ankle) instead of
+    the planted one. Only the hip, knee and ankle rotation channels of the legs and the
+    root's position channels change; the rotations only on frames of a run or an ease or
+    where a foot is raised out of the floor.
     """
-    feet = find_feet(clip.skeleton) if feet is None else feet
+    feet = find_feet(clip.skeleton) if feet is None else tuple(feet)
     contacts = np.asarray(contacts, dtype=bool)
     frame_count = clip.frame_count
-    if contacts.shape != (frame_count, 2):
+    if contacts.shape != (frame_count, len(feet)):
         raise PcaBlendError(
-            f"contacts of shape {contacts.shape} do not fit clip {clip.name!r} ({frame_count} frames, 2 feet)"
+            f"contacts of shape {contacts.shape} do not fit clip {clip.name!r} ({frame_count} frames, {len(feet)} feet)"
         )
+    up_axis = up_vector(up)
+    root = top_joint(clip) if root is None else int(root)
+    if not 0 <= root < len(clip.skeleton.joints):
+        raise PcaBlendError(f"root joint {root} is not a joint of clip {clip.name!r}")
     ease_frames = default_ease_frames(clip.frame_time) if ease_frames is None else int(ease_frames)
-    if ease_frames < 0:
-        raise PcaBlendError(f"ease frames must be 0 or more, got {ease_frames}")
-    if not max_root_drop >= 0.0:
-        raise PcaBlendError(f"the root drop limit must be 0 or more leg lengths, got {max_root_drop!r}")
+    drop_frames = default_drop_frames(clip.frame_time) if drop_frames is None else int(drop_frames)
+    if ease_frames < 0 or drop_frames < 0:
+        raise PcaBlendError(f"ease frames and drop frames must be 0 or more, got {ease_frames} and {drop_frames}")
+    for name, value in (("root drop limit", max_root_drop), ("floor allowance", max_sink)):
+        if not value >= 0.0:
+            raise PcaBlendError(f"the {name} must be 0 or more leg lengths, got {value!r}")
     for foot in feet:
         _check_leg(clip, foot)
     leg_columns = [[_rotation_columns(clip, joint) for joint in (foot.hip, foot.knee, foot.ankle)] for foot in feet]
+    shape = (frame_count, len(feet))
+    if not feet or frame_count == 0:
+        nothing = np.zeros(shape, dtype=bool)
+        return FootLock(clip, nothing, np.zeros(frame_count), np.zeros(frame_count), np.full(shape + (3,), np.nan),
+                        np.zeros(shape), nothing, ease_frames, drop_frames, root, up, 0, 0, 0)
+    leg = min(leg_length(clip.skeleton, foot) for foot in feet)
+    floor = ground_levels(clip, feet, up) if floor is None else _checked_floor(floor, feet)
+    allowed = max_sink * leg
 
     positions, orientations = joint_transforms(clip)
-    plans = [_plan(contacts[:, k], ease_frames) for k in range(2)]
-    targets = np.full((frame_count, 2, 3), np.nan)
-    for k, (foot, plan) in enumerate(zip(feet, plans)):
-        for (start, stop), middle in zip(plan.runs, plan.middles):
-            targets[start:stop, k] = positions[middle, foot.ankle]
-
-    # Root drop: what the contact frames need for their targets to lie short of the soft
-    # reach (then they are reached exactly), within the limit, eased like the feet.
-    root_column = _root_y_column(clip)
+    plans = [_plan(contacts[:, k], ease_frames) for k in range(len(feet))]
+    targets, goals, lift = _planted_poses(clip, positions, orientations, feet, plans, floor, allowed, up_axis,
+                                          hold_orientation)
+    carrier = _root_carrier(clip, orientations, root, feet, up_axis)
+    notes = (carrier,) if isinstance(carrier, str) and max_root_drop > 0.0 and contacts.any() else ()
     need = np.zeros(frame_count)
-    if root_column is not None and max_root_drop > 0.0:
-        limit = max_root_drop * min(leg_length(clip.skeleton, foot) for foot in feet)
-        for k, foot in enumerate(feet):
-            on = np.flatnonzero(contacts[:, k])
-            reach = _leg_reach(positions, foot) * (1.0 - SOFT_REACH)
-            required = _required_drop(positions[on, foot.hip], targets[on, k], reach)
-            need[on] = np.maximum(need[on], np.minimum(required, limit))
-    drop = _ease_drop(need, ease_frames)
+    if not isinstance(carrier, str) and max_root_drop > 0.0:
+        need = _drop_needed(positions, feet, contacts, targets, max_root_drop * leg, up_axis)
+    drop = upper_envelope(need, drop_frames) if need.any() else need
 
     motion = clip.motion.copy()
-    if root_column is not None:
-        motion[:, root_column] -= drop
-    ease = np.zeros((frame_count, 2), dtype=bool)
-    unreached = np.zeros((frame_count, 2), dtype=bool)
+    if not isinstance(carrier, str) and drop.any():
+        columns, per_unit = carrier
+        motion[:, columns] += drop[:, None] * per_unit
+    lowering = -drop[:, None] * up_axis
+    ease = np.zeros(shape, dtype=bool)
+    unreached = np.zeros(shape, dtype=bool)
     for k, (foot, plan) in enumerate(zip(feet, plans)):
         frames, locals_, out_of_reach = _lock_leg(clip, positions, orientations, foot, plan, contacts[:, k],
-                                               targets[:, k], drop, hold_orientation)
+                                               targets[:, k], goals[:, k] if hold_orientation else None, lowering)
         ease[frames[~contacts[frames, k]], k] = True
         unreached[out_of_reach, k] = True
-        for (columns, order), local in zip(leg_columns[k], locals_):
-            block = np.ix_(frames, columns)
-            motion[block] = _nearest_triples(local, order, motion[block])
+        _write_leg(motion, leg_columns[k], frames, locals_)
+    motion = _keep_out_of_floor(clip.with_motion(motion), feet, leg_columns, contacts, floor, allowed, up_axis, lift)
 
     return FootLock(
         clip=clip.with_motion(motion),
         ease=ease,
         root_drop=drop,
+        need=need,
         targets=targets,
+        lift=lift,
         unreached=unreached,
         ease_frames=ease_frames,
+        drop_frames=drop_frames,
+        root=root,
+        up=up,
         locked_frames=int(np.count_nonzero(contacts)),
         eased_frames=int(np.count_nonzero(ease)),
         unreached_frames=int(np.count_nonzero(unreached)),
+        notes=notes,
     )
-
-
-def _transpose(matrices: np.ndarray) -> np.ndarray:
-    return np.swapaxes(matrices, -1, -2)
-
-
-def _leg_reach(positions: np.ndarray, foot: Foot) -> float:
-    """Thigh plus shin, from the clip's own joint positions (the bones' lengths as posed)."""
-    thigh = np.linalg.norm(positions[:, foot.knee] - positions[:, foot.hip], axis=-1)
-    shin = np.linalg.norm(positions[:, foot.ankle] - positions[:, foot.knee], axis=-1)
-    return float(np.min(thigh + shin))
