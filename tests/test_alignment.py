@@ -161,8 +161,11 @@ def test_cycle_pairing_of_a_clip_that_does_not_loop_never_goes_back_in_time(base
     from pca_blend.core.align.modes import _paired_positions
 
     positions = _paired_positions(_cycles(base_strikes), 240, _cycles(other_strikes), 230)
-    assert np.all(np.diff(positions) >= -1e-12)
-    assert positions[-1] == 229.0 and (positions[0] == 0.0 or base_strikes[0] == 0)
+    steps = np.diff(positions)
+    assert np.all(steps >= -1e-12)
+    # Outside the paired cycles the other clip runs at its own speed, or holds.
+    outside = (np.arange(239) < base_strikes[0]) | (np.arange(239) >= base_strikes[-1])
+    assert np.all((np.abs(steps[outside] - 1.0) < 1e-9) | (np.abs(steps[outside]) < 1e-9) | ~outside[outside])
     # The cycles both clips have pair strike with strike.
     used = min(len(base_strikes), len(other_strikes)) - 1
     start_base, start_other = (len(base_strikes) - 1 - used) // 2, (len(other_strikes) - 1 - used) // 2

@@ -136,13 +136,15 @@ def _fallback(a: Timeline, b: Timeline, base: str, frame_count: int | None, requ
                    fallback.other_times, warnings=(warning,), details={"requested": requested})
 
 
-def _monotone_positions(base_cycles, base_count: int, other_cycles, other_count: int) -> np.ndarray:
+def _monotone_positions(base_cycles, base_count: int, other_cycles, other_count: int, rate: float) -> np.ndarray:
     """For each base frame, a frame of a clip that does not loop, never going back in time.
 
     As many whole cycles as both have pair one to one (the base's central ones with the
-    other's central ones), heel strike with heel strike and linearly in between; the base's
-    frames before and after those cycles pair with the other's frames before and after its
-    own, stretched. So the paired time only runs forwards, whichever clip has more cycles.
+    other's central ones), heel strike with heel strike and linearly in between. Before and
+    after those cycles the other clip runs at its own speed (``rate``: its frames per base
+    frame in real time), back from the first paired strike and on from the last, and holds
+    its first or last frame where it has no more: so its motion is never played faster than
+    it was captured, and the paired time only runs forwards whichever clip has more cycles.
     """
     frames = np.arange(base_count, dtype=float)
     # The base's heel strikes inside its own frames (a loop's last boundary lies one loop on).
@@ -150,21 +152,18 @@ def _monotone_positions(base_cycles, base_count: int, other_cycles, other_count:
     strikes = strikes[strikes <= base_count - 1]
     used = min(len(strikes) - 1, other_cycles.count)
     if used < 1:
-        return frames / max(base_count - 1, 1) * (other_count - 1)
+        return np.clip(frames * rate, 0.0, other_count - 1.0)
     first = (len(strikes) - 1 - used) // 2
     base_knots = strikes[first:first + used + 1]
     start = (other_cycles.count - used) // 2
     other_knots = np.asarray(other_cycles.boundaries[start:start + used + 1], dtype=float)
-    # The ends pair with the ends, unless a strike falls on them (then the strike pairing holds).
-    if base_knots[0] > 0.0:
-        base_knots, other_knots = np.concatenate([[0.0], base_knots]), np.concatenate([[0.0], other_knots])
-    if base_knots[-1] < base_count - 1.0:
-        base_knots = np.concatenate([base_knots, [base_count - 1.0]])
-        other_knots = np.concatenate([other_knots, [other_count - 1.0]])
-    return np.clip(np.interp(frames, base_knots, other_knots), 0.0, other_count - 1.0)
+    positions = np.interp(frames, base_knots, other_knots)
+    positions = np.where(frames < base_knots[0], other_knots[0] - (base_knots[0] - frames) * rate, positions)
+    positions = np.where(frames > base_knots[-1], other_knots[-1] + (frames - base_knots[-1]) * rate, positions)
+    return np.clip(positions, 0.0, other_count - 1.0)
 
 
-def _paired_positions(base_cycles, base_count: int, other_cycles, other_count: int) -> np.ndarray:
+def _paired_positions(base_cycles, base_count: int, other_cycles, other_count: int, rate: float = 1.0) -> np.ndarray:
     """For each base frame, the other clip's frame at the same gait phase.
 
     A looping other clip is read round and round: base cycle k pairs with its cycle k modulo
@@ -173,7 +172,7 @@ def _paired_positions(base_cycles, base_count: int, other_cycles, other_count: i
     from ..gait.cycles import frame_at_phase, phase_of_frames
 
     if not other_cycles.cyclic:
-        return _monotone_positions(base_cycles, base_count, other_cycles, other_count)
+        return _monotone_positions(base_cycles, base_count, other_cycles, other_count, rate)
     phase = phase_of_frames(base_cycles, base_count)
     return np.asarray(frame_at_phase(other_cycles, np.mod(phase, other_cycles.count)), dtype=float)
 
@@ -198,7 +197,8 @@ def align_cycle(a: Timeline, b: Timeline, base: str, frame_count: int | None) ->
     used = min(cycles_a.count, cycles_b.count)
     base_clip, other_clip = _ordered(base, a, b)
     base_cycles, other_cycles = _ordered(base, cycles_a, cycles_b)
-    other_positions = _paired_positions(base_cycles, base_clip.frame_count, other_cycles, other_clip.frame_count)
+    other_positions = _paired_positions(base_cycles, base_clip.frame_count, other_cycles, other_clip.frame_count,
+                                        base_clip.frame_time / other_clip.frame_time)
     details = {
         "cycles_a": int(cycles_a.count), "cycles_b": int(cycles_b.count),
         "cyclic_a": bool(cycles_a.cyclic), "cyclic_b": bool(cycles_b.cyclic),

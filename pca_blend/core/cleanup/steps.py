@@ -36,19 +36,21 @@ class Cleanup:
     jerk_before: float | None = None  # mean jerk of the rotation channels, rad/s³
     jerk_after: float | None = None
     foot_lock: object | None = None  # footlock.FootLock, when the feet were locked
-    contacts: np.ndarray | None = None  # (F, 2) the base clip's contacts used for the lock
+    contacts: np.ndarray | None = None  # (F, feet) the base clip's contacts used for the lock
+    feet: tuple | None = None  # the gait.Foot legs locked
     notes: tuple[str, ...] = field(default=())
 
 
 def clean_up(rotations: np.ndarray, raw: Clip, rebuild: Callable[[np.ndarray], Clip],
              input_ranges: tuple[np.ndarray, np.ndarray], base_clip: Clip, settings: CleanupSettings,
-             limit_basis: np.ndarray | None = None) -> Cleanup:
+             limit_basis: np.ndarray | None = None, *, up: str = "y", root: int | None = None) -> Cleanup:
     """Apply the clean-up that `settings` ask for to the blend (`rotations` made `raw`).
 
     ``rebuild`` turns cleaned rotations back into a clip as `raw` was made; ``input_ranges``
     are all of A's and B's rotations as analysed, whose range the joint limits keep to;
     ``base_clip`` says where the feet stand; ``limit_basis`` (K, K) the axes the joint limits
-    hold (None: each channel).
+    hold (None: each channel); ``up`` and ``root`` (the motion root's joint index) say which
+    way the foot lock lowers the root, and through which joint.
     """
     clamp_held = jerk_before = jerk_after = None
     cleaned = rotations
@@ -66,20 +68,21 @@ def clean_up(rotations: np.ndarray, raw: Clip, rebuild: Callable[[np.ndarray], C
         jerk_after = mean_jerk(cleaned, frame_time)
     clip = raw if cleaned is rotations else rebuild(cleaned)
 
-    lock = contacts = None
+    lock = contacts = feet = None
     notes = []
     if settings.foot_lock:
         from ..gait.contacts import detect_contacts, find_feet
-        from .footlock import lock_feet
+        from .footlock import ground_levels, lock_feet
 
         try:
             feet = find_feet(base_clip.skeleton)
             contacts = detect_contacts(base_clip, feet)
-            lock = lock_feet(clip, contacts, feet)
+            lock = lock_feet(clip, contacts, feet, up=up, root=root, floor=ground_levels(base_clip, feet, up))
         except PcaBlendError as error:  # no two feet, or legs the IK cannot turn: leave them
             notes.append(f"feet not locked: {error}")
-            lock = contacts = None
+            lock = contacts = feet = None
         else:
             clip = lock.clip
+            notes.extend(f"foot lock: {note}" for note in lock.notes)
     return Cleanup(clip, settings.clamp_deg, clamp_held, settings.smooth_hz, jerk_before, jerk_after, lock,
-                   contacts, tuple(notes))
+                   contacts, feet, tuple(notes))

@@ -107,7 +107,9 @@ def finish_blend(pair: PreparedPair, analysis: Analysis, recipe: Recipe, n_compo
     name = result_name(pair.clip_a, pair.clip_b, recipe, n_components)
     rows = blend_rows(pair, analysis, recipe, n_components)
     raw = result_clip(pair, rows, name)
+    base = pair.base_clip
     done = clean_up(rows, raw, lambda cleaned: result_clip(pair, cleaned, name), (pair.a_all, pair.b_all),
-                    pair.base_clip, cleanup, limit_basis=pair.space.limit_basis(pair.a_all, pair.b_all))
+                    base, cleanup, limit_basis=pair.space.limit_basis(pair.a_all, pair.b_all), up=pair.up,
+                    root=base.skeleton.joint_index(pair.motion_root))
     return BlendResult(done.clip, pair, analysis, recipe, n_components, float(analysis.sigma_at(n_components)),
                        rows, raw, done)

@@ -93,6 +93,11 @@ def blend_figures(result: BlendResult) -> dict:
         "notes": list(cleanup.notes),
     }
     base_clip = pair.base_clip
+    if lock is not None:
+        from ..cleanup.lockfigures import lock_figures
+
+        figures["foot_lock"] = lock_figures(base_clip, (pair.clip_a, pair.clip_b), result.raw_clip, lock,
+                                            cleanup.feet, up=pair.up)
     try:
         feet = find_feet(base_clip.skeleton)
     except PcaBlendError as error:  # a skeleton without two feet: no contacts to measure
