@@ -1,6 +1,7 @@
 """The zero-phase Butterworth low-pass and mean jerk (issue 4, "Less jitter")."""
 
 import math
+import os
 
 import numpy as np
 import pytest
@@ -194,8 +195,17 @@ def test_mean_jerk_scales_with_the_frame_rate():
     assert mean_jerk(values, 0.01) == pytest.approx(mean_jerk(values, 0.02) * 8.0, rel=1e-12)
 
 
+def _scipy_signal():
+    """scipy.signal, pinned in every test environment; outside CI its absence only skips."""
+    if os.environ.get("CI") == "true":
+        import scipy.signal  # CI must run this check: a missing scipy is a broken environment
+
+        return scipy.signal
+    return pytest.importorskip("scipy.signal")
+
+
 def test_matches_scipy_filtfilt_with_odd_padding():
-    signal = pytest.importorskip("scipy.signal")
+    signal = _scipy_signal()
     rng = np.random.default_rng(5)
     frame_rate, cutoff, order = 120.0, 4.0, 2
     values = np.cumsum(rng.normal(size=(400, 3)), axis=0)

@@ -3,13 +3,14 @@
 #
 #   bash tools/demo.sh
 #
-# VENV (default .venv) and BPY (default 5.0) pick the environment, as for tools/test.sh.
+# BPY (default 5.3, in .venv) and VENV pick the environment, as for tools/test.sh.
 set -euo pipefail
 
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
-venv="${VENV:-.venv}"
-bpy_version="${BPY:-5.0}"
+bpy_version="${BPY:-5.3}"
+if [[ "$bpy_version" == "5.3" ]]; then default_venv=".venv"; else default_venv=".venv-$bpy_version"; fi
+venv="${VENV:-$default_venv}"
 bash tools/setup_env.sh "$venv" "$bpy_version"
 
 # Importing bpy writes Blender's user config; keep the user's own one untouched.
