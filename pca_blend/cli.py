@@ -169,7 +169,7 @@ def run(args, progress=None) -> dict:
     done("read")
 
     stage("import", 0.1)
-    bpy.ops.wm.read_factory_settings(use_empty=True)
+    pipeline.reset_to_empty_file()
     context = bpy.context
     obj_a, obj_b = pipeline.import_bvh_pair(context, args.clip_a, args.clip_b, args.base)
     done("import")
@@ -212,11 +212,7 @@ def run(args, progress=None) -> dict:
     with _staged_outputs(list(outputs.values())) as staged:
         pipeline.export_bvh(result_obj, staged[outputs["bvh"]], force=True)
         if args.save_blend:
-            # copy=True: the session keeps no file path; a fresh name means no .blend1 backup.
-            try:
-                bpy.ops.wm.save_as_mainfile(filepath=staged[outputs["blend"]], copy=True)
-            except RuntimeError as error:  # Blender's own report of a failed save
-                raise PcaBlendError(f"{outputs['blend']}: cannot save: {error}") from None
+            pipeline.save_blend_copy(staged[outputs["blend"]], named=outputs["blend"])
         done("write")
         report = build_report(result, timings, outputs, {
             "figures": figures,

@@ -250,3 +250,93 @@ def test_an_output_that_cannot_be_written_is_refused_before_any_work(samples, tm
     result = run_command([samples[0], samples[1], "-o", tmp_path / "out.bvh", "--report", where], tmp_path)
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert "] import" not in result.stderr and not (tmp_path / "out.bvh").exists()
+
+
+def assert_only_own_lines(result):
+    """Nothing on stdout; every stderr line is one of pca_blend's."""
+    assert result.returncode == 0, result.stderr
+    assert result.stdout == ""
+    foreign = [line for line in result.stderr.splitlines() if not line.startswith("pca_blend:")]
+    assert not foreign, result.stderr
+
+
+def test_a_batch_run_prints_only_its_own_lines(samples, tmp_path):
+    # The importer prints "parsing bvh" and timings; saving the .blend prints "Info: Saved".
+    assert_only_own_lines(run_command(full_args(samples, tmp_path), tmp_path))
+
+
+@pytest.mark.mocap
+def test_a_batch_run_on_real_clips_prints_only_its_own_lines(mocap, tmp_path):
+    # CMU's zero-length thumb and wrist bones make the importer print "zero length node found".
+    clips = (mocap / "131_01.bvh", mocap / "131_02.bvh")
+    if not all(path.is_file() for path in clips):
+        pytest.skip(f"{mocap} lacks 131_01.bvh and 131_02.bvh")
+    assert_only_own_lines(run_command(full_args(clips, tmp_path), tmp_path))
+
+
+TWO_ROTATION_CHANNELS = """HIERARCHY
+ROOT Hips
+{
+  OFFSET 0 0 0
+  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+  JOINT Spine
+  {
+    OFFSET 0 10 0
+    CHANNELS 2 Zrotation Xrotation
+    End Site
+    {
+      OFFSET 0 10 0
+    }
+  }
+}
+MOTION
+Frames: 2
+Frame Time: 0.033333
+0 90 0 0 0 0 10 20
+0 90 1 5 0 0 15 25
+"""
+
+
+def test_a_failing_importer_is_silenced_but_its_error_reaches_the_message(empty_blender, tmp_path, capfd):
+    from pca_blend.blender import pipeline
+    from pca_blend.core.errors import PcaBlendError
+
+    path = tmp_path / "two.bvh"
+    path.write_text(TWO_ROTATION_CHANNELS)
+    clip = read_bvh(path)  # the strict reader takes it; read_checked would refuse it before Blender
+    with pytest.raises(PcaBlendError) as caught:
+        pipeline.import_bvh(empty_blender.context, str(path), clip)
+    first_line = str(caught.value).splitlines()[0]
+    assert first_line.startswith(f"{path}: Blender's BVH importer failed: KeyError"), first_line
+    assert "Traceback" not in str(caught.value)
+    os.write(1, b"out after\n")
+    os.write(2, b"err after\n")
+    # Blender printed its traceback inside the silenced block; both descriptors work again after it.
+    assert capfd.readouterr() == ("out after\n", "err after\n")
+    assert not empty_blender.data.objects and not empty_blender.data.actions
+
+
+def test_a_failed_save_names_the_output_and_blenders_reason(empty_blender, tmp_path, capfd):
+    from pca_blend.blender import pipeline
+    from pca_blend.core.errors import PcaBlendError
+
+    target = tmp_path / "no" / "out.blend"
+    with pytest.raises(PcaBlendError) as caught:
+        pipeline.save_blend_copy(str(target), named="OUT.blend")
+    message = str(caught.value)
+    assert message.startswith("OUT.blend: cannot save: Cannot open file") and str(target) in message, message
+    assert capfd.readouterr() == ("", "")
+    assert not target.parent.exists()
+
+
+def test_silenced_output_is_restored_when_the_block_raises(capfd):
+    from pca_blend.blender import pipeline
+
+    print("before", flush=False)  # buffered: must come out before the block, not vanish
+    with pytest.raises(ZeroDivisionError):
+        with pipeline.blender_output_silenced():
+            print("inside")
+            os.write(2, b"inside\n")
+            1 / 0
+    print("after")
+    assert capfd.readouterr() == ("before\nafter\n", "")

@@ -7,7 +7,9 @@ the file as it found it: data-blocks it created are removed again when it fails.
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import os
+import sys
 import tempfile
 from typing import Iterator
 
@@ -37,6 +39,83 @@ def nothing_left_on_failure() -> Iterator[None]:
             for id_ in [i for i in collection if i.as_pointer() not in before[kind]]:
                 collection.remove(id_)
         raise
+
+
+def _flush_streams() -> None:
+    """Flush Python's and the C library's buffered output, so it lands where it was meant to."""
+    for stream in (sys.stdout, sys.stderr):
+        if stream is not None:
+            with contextlib.suppress(OSError, ValueError):  # a closed or broken stream
+                stream.flush()
+    with contextlib.suppress(OSError, AttributeError, TypeError):  # no C library to ask (Windows)
+        ctypes.CDLL(None).fflush(None)
+
+
+@contextlib.contextmanager
+def blender_output_silenced() -> Iterator[None]:
+    """Send whatever is written to stdout and stderr inside the block to the null device.
+
+    Blender and its bundled importer print ("parsing bvh", "zero length node found",
+    "Info: Saved ...") both through Python's streams and straight to file descriptors 1 and 2;
+    a batch run's output should be pca_blend's own lines. So both levels are redirected, and
+    restored however the block ends. What a silenced call reports on failure reaches the user
+    through the exception it raises (see `blender_error_text`).
+    """
+    _flush_streams()
+    with open(os.devnull, "w", encoding="utf-8") as null, \
+            contextlib.redirect_stdout(null), contextlib.redirect_stderr(null):
+        try:
+            saved = (os.dup(1), os.dup(2))
+        except OSError:  # no descriptors 1 and 2 to silence
+            yield
+            return
+        try:
+            os.dup2(null.fileno(), 1)
+            os.dup2(null.fileno(), 2)
+            yield
+        finally:
+            _flush_streams()  # what was written inside goes to the null device, not after the block
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            os.close(saved[0])
+            os.close(saved[1])
+
+
+def blender_error_text(error: BaseException) -> str:
+    """The line that says what went wrong in the error a Blender operator raised.
+
+    `bpy.ops` raises RuntimeError("Error: ...") for a failed operator; for a Python operator
+    that crashed, the text is the whole traceback and the exception's own line is the one to show.
+    """
+    lines = [line.rstrip() for line in str(error).splitlines() if line.strip()]
+    if any("Traceback (most recent call last)" in line for line in lines):
+        own = [line for line in lines if not line[:1].isspace()
+               and "Traceback (most recent call last)" not in line and not line.startswith("Location:")]
+        lines = own[-1:] or lines
+    text = lines[0] if lines else type(error).__name__
+    return text.removeprefix("Error: ")
+
+
+def reset_to_empty_file() -> None:
+    """Start from Blender's factory settings with an empty scene (invalidates references to old data)."""
+    with blender_output_silenced():
+        try:
+            bpy.ops.wm.read_factory_settings(use_empty=True)
+        except RuntimeError as error:
+            raise PcaBlendError(f"cannot reset Blender to an empty file: {blender_error_text(error)}") from error
+
+
+def save_blend_copy(filepath: str, *, named: str | None = None) -> None:
+    """Save the current file as a copy at `filepath` (the session keeps no file path).
+
+    A fresh name, as the staged outputs use, means Blender writes no `.blend1` backup. An
+    error names `named` (the final output a staged file stands for), else `filepath`.
+    """
+    with blender_output_silenced():
+        try:
+            bpy.ops.wm.save_as_mainfile(filepath=filepath, copy=True)
+        except RuntimeError as error:  # Blender's own report of a failed save
+            raise PcaBlendError(f"{named or filepath}: cannot save: {blender_error_text(error)}") from None
 
 
 def check_importable(clip: Clip) -> None:
@@ -85,9 +164,11 @@ def import_bvh(context: bpy.types.Context, filepath: str, clip: Clip | None = No
     with nothing_left_on_failure(), _importable_copy(filepath, clip) as path:
         before = set(bpy.data.objects)
         try:
-            result = bpy.ops.import_anim.bvh(filepath=path, rotate_mode='NATIVE')
+            with blender_output_silenced():  # it prints "parsing bvh", timings, "zero length node found"
+                result = bpy.ops.import_anim.bvh(filepath=path, rotate_mode='NATIVE')
         except Exception as error:  # the importer has no errors of its own, only tracebacks
-            raise PcaBlendError(f"{filepath}: Blender's BVH importer failed: {error}") from error
+            raise PcaBlendError(
+                f"{filepath}: Blender's BVH importer failed: {blender_error_text(error)}") from error
         created = [o for o in bpy.data.objects if o not in before and o.type == 'ARMATURE']
         if 'FINISHED' not in result or len(created) != 1:
             raise PcaBlendError(f"{filepath}: Blender's BVH importer did not create an armature")
