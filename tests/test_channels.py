@@ -12,9 +12,10 @@ from pca_blend.core.io.bvh import read_bvh
 pytestmark = pytest.mark.blender
 
 EXTRACTION_TOLERANCE_DEG = 0.05  # Blender keeps keys in float32 and nudges zero-length bones
-# Blender's importer decomposes each bone-space rotation into Euler angles in single precision.
-# Within a tenth of a degree of gimbal lock (its middle angle at ±90°) that alone loses up to
-# about 0.1° (seen with Blender 4.2 on a CMU thumb). Such keys are held to this instead:
+# Blender 4.2's importer decomposes each bone-space rotation into Euler angles in single
+# precision. Within a tenth of a degree of gimbal lock (its middle angle at ±90°) that alone
+# loses up to about 0.1° (0.103° on a CMU 131_02 thumb); 4.5 and newer stay within 0.043° on
+# the same keys. So on 4.2 only, such keys are held to this instead:
 GIMBAL_KEY_TOLERANCE_DEG = 0.25
 GIMBAL_KEY_COS = 2e-3  # |cos(middle angle)| below this: within 0.11° of gimbal lock
 BAKE_TOLERANCE_DEG = 0.001
@@ -68,10 +69,20 @@ def _import(context, path):
     return obj, pipeline.extract_clip(obj)
 
 
+def _gimbal_allowance(bpy) -> bool:
+    """Does this Blender's importer get the gimbal-lock allowance? Only 4.2's (see above)."""
+    return bpy.app.version < (4, 3)
+
+
 def _gimbal_keys(obj, joint_name, frame_count):
-    """(F,) True where the importer's own Euler key for the bone sits at gimbal lock."""
+    """(F,) True where the importer's own Euler key for the bone sits at gimbal lock, on
+    Blender 4.2; all False on newer versions, which hold every key to the full tolerance."""
+    import bpy
+
     from pca_blend.blender import compat
 
+    if not _gimbal_allowance(bpy):
+        return np.zeros(frame_count, dtype=bool)
     pose_bone = obj.pose.bones[joint_name]
     values = np.zeros((frame_count, 3))
     for curve in compat.fcurves_of(obj):
@@ -95,16 +106,17 @@ def test_extracted_rotations_match_the_file_on_every_joint_and_frame(empty_blend
         gimbal_key_count += int(at_gimbal.sum())
         assert error[~at_gimbal].max(initial=0.0) < EXTRACTION_TOLERANCE_DEG, name
         assert error[at_gimbal].max(initial=0.0) < GIMBAL_KEY_TOLERANCE_DEG, name
-    assert gimbal_key_count <= 0.005 * expected.frame_count * len(errors)  # rare, not a loophole
-    if path in sample_files():
-        assert gimbal_key_count == 0  # the samples hold every key to 0.05°, as the issue asks
+    if _gimbal_allowance(empty_blender):
+        assert gimbal_key_count <= 0.005 * expected.frame_count * len(errors)  # rare, not a loophole
+        if path in sample_files():
+            assert gimbal_key_count == 0  # the samples hold every key to 0.05°, as the issue asks
 
 
 @pytest.mark.parametrize("path", _files())
 def test_extracted_euler_values_match_the_file_modulo_360(empty_blender, path):
     expected = read_bvh(path)
     obj, extracted = _import(empty_blender.context, path)
-    # Keys at gimbal lock on Blender's side are held to their own tolerance above.
+    # On Blender 4.2, keys at gimbal lock on Blender's side are held to their own tolerance above.
     worst, checked = _euler_errors_deg(expected, extracted, middle_limit_deg=90.0,
                                        skip=lambda name: _gimbal_keys(obj, name, expected.frame_count))
     assert checked > 0
