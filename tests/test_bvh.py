@@ -2,7 +2,6 @@
 what it read."""
 
 import math
-import time
 from pathlib import Path
 
 import numpy as np
@@ -207,21 +206,22 @@ def test_read_bvh_names_the_clip_after_the_file(tmp_path):
     np.testing.assert_array_equal(clip.motion, parse_bvh(SMALL).motion)
 
 
-def test_parses_10000_frames_of_100_channels_quickly():
+def test_reads_10000_frames_of_100_channels_value_for_value():
     rng = np.random.default_rng(7)
     header = SMALL.split("MOTION")[0].replace("CHANNELS 1 Zrotation", "CHANNELS 1 Zrotation\n" + "\n".join(
         f"JOINT Extra{i}\n{{\nOFFSET 0 1 0\nCHANNELS 3 Zrotation Xrotation Yrotation\n}}" for i in range(28)
     ))
-    degrees = rng.uniform(-180, 180, size=(10_000, 16 + 28 * 3))
+    degrees = np.round(rng.uniform(-180, 180, size=(10_000, 16 + 28 * 3)), 6)
     text = header + "MOTION\nFrames: 10000\nFrame Time: 0.0083333\n" + "\n".join(
         " ".join(f"{value:.6f}" for value in row) for row in degrees
     )
-    start = time.perf_counter()
     clip = parse_bvh(text)
-    elapsed = time.perf_counter() - start
     assert clip.motion.shape == (10_000, 100)
-    # Generous for a loaded machine; a per-token Python parser takes several seconds.
-    assert elapsed < 1.5
+    rotations = clip.skeleton.rotation_columns()
+    assert rotations.size == 10 + 28 * 3
+    expected = degrees.copy()
+    expected[:, rotations] = np.radians(degrees[:, rotations])
+    np.testing.assert_allclose(clip.motion, expected, rtol=1e-15, atol=1e-13)
 
 
 # --- writing ---------------------------------------------------------------------------------

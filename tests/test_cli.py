@@ -201,13 +201,14 @@ def test_a_clip_without_gait_cycles_falls_back_with_a_warning_not_a_failure(samp
 
 def test_clean_up_flags_and_the_preview_reach_the_outputs(samples, tmp_path):
     preview = tmp_path / "preview.svg"
-    result = run_command(full_args(samples, tmp_path, "--smooth", "4", "--clamp", "3", "--preview", preview),
+    result = run_command(full_args(samples, tmp_path, "--smooth", "4", "--clamp", "0", "--preview", preview),
                          tmp_path)
     assert result.returncode == 0, result.stderr
     report = json.loads(outputs(tmp_path)[1].read_text())
     cleanup = report["figures"]["cleanup"]
     assert cleanup["smooth_hz"] == 4.0 and cleanup["jerk_after"] < cleanup["jerk_before"]
-    assert cleanup["clamp_deg"] == 3.0 and cleanup["clamp_held"] >= 0
+    # With no widening, a blend that leaves the inputs' range anywhere has values held.
+    assert cleanup["clamp_deg"] == 0.0 and cleanup["clamp_held"] > 0
     assert cleanup["foot_lock"] and cleanup["locked_frames"] > 0
     skate = report["figures"]["foot_skate"]
     assert skate["result_leg_lengths_per_s"] < skate["raw_leg_lengths_per_s"]

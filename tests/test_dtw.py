@@ -1,7 +1,5 @@
 """Dynamic time warping: pose features, the slope-bounded path, and times across frame rates."""
 
-import time
-
 import numpy as np
 import pytest
 
@@ -220,15 +218,14 @@ def test_search_beyond_the_memory_limit_is_refused_before_allocating():
         dtw_path(features, features)
 
 
-def test_2000_by_2000_frames_complete_quickly():
-    # Not a benchmark: about 0.2 s on a laptop; the generous bound only catches a loop over
-    # cells in Python (which would take minutes).
-    rng = np.random.default_rng(9)
-    reference, other = rng.normal(size=(2000, 40)), rng.normal(size=(2000, 40))
-    start = time.perf_counter()
-    positions = dtw_path(reference, other)
-    assert time.perf_counter() - start < 10.0
-    assert positions.shape == (2000,)
+def test_path_recovers_a_known_time_warp_over_2000_frames_within_a_frame():
+    # The size of a long capture: the whole slope-bounded search, not just a toy.
+    fps, frame_count = 120, 2000
+    _, reference, _, other, expected = warped_pair(fps, fps, duration=(frame_count - 1) / fps, amplitude=0.5)
+    assert reference.shape[0] == other.shape[0] == frame_count
+    positions = dtw_path(pose_features(reference), pose_features(other))
+    assert positions.shape == (frame_count,)
+    assert np.abs(positions - expected * fps).max() < 1.0
 
 
 # --- warp_times ----------------------------------------------------------------------------

@@ -32,7 +32,7 @@ def imported(settings, samples, bpy_module):
 def baked(imported, bpy_module):
     """The samples imported and blended into a result armature."""
     assert bpy_module.ops.pca_blend.bake() == {'FINISHED'}
-    assert imported.result is not None
+    assert imported.result.name.startswith("walk_a+walk_b eq11 n=")  # the new armature, named for the blend
     return imported
 
 

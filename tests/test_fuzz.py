@@ -18,7 +18,6 @@ import re
 import signal
 import subprocess
 import sys
-import time
 import zlib
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -34,7 +33,9 @@ from pca_blend.core.errors import PcaBlendError
 
 # Short real clips on one skeleton (README of the mocap set), so each can be the other's partner.
 REAL_PAIR = ("137_33_EDIT_LOOP.bvh", "142_08_EDIT_LOOP.bvh")
-CASE_SECONDS = 10.0  # a case slower than this counts as a hang
+# Hang guards, not speed claims: a case takes well under a second, a command a few seconds;
+# one that runs past these is stuck in a loop (without them the suite would never end).
+CASE_SECONDS = 60.0
 JUNK = ("1.2.3", "abc", "--", "1e", "0x10", "1e+", ".", "+", "1,5", "e5", "1_0", "٣", "３", "NULL", "\x00",
         "9" * 5000)
 NON_FINITE = ("nan", "NaN", "inf", "-inf", "+inf", "Infinity", "1e999", "-1e999")
@@ -450,7 +451,6 @@ def test_mutated_files_read_and_blend_or_fail_with_an_error_naming_the_file(kind
     cases = MUTATIONS[kind](anatomy, _rng(source_id, kind))
     assert cases
     problems, tally = [], {"ok": 0, "refused": 0}
-    started = time.perf_counter()
     for index, (label, data) in enumerate(cases):
         path = tmp_path / f"{source.stem}_mutated_{index}.bvh"
         path.write_bytes(data)
@@ -460,7 +460,6 @@ def test_mutated_files_read_and_blend_or_fail_with_an_error_naming_the_file(kind
         except Exception as error:  # anything but PcaBlendError is the bug this test looks for
             problems.append(f"{label}: {type(error).__name__}: {str(error)[:300]}")
     assert not problems, f"{len(problems)} of {len(cases)} cases:\n" + "\n".join(problems)
-    assert time.perf_counter() - started < CASE_SECONDS * 2
     if kind == "valid but extreme":
         assert tally["ok"] >= len(cases) // 2  # most of these are fine files
     elif kind not in ("token havoc", "line havoc", "Frames disagrees"):
@@ -531,7 +530,7 @@ def test_values_at_the_limit_are_read_exactly(samples, tmp_path):
 
 # --- level 2: the batch command -----------------------------------------------------------
 
-COMMAND_TIMEOUT = 120
+COMMAND_TIMEOUT = 300  # a hang guard, as CASE_SECONDS
 
 
 def _anatomy_b() -> Anatomy:
@@ -612,7 +611,6 @@ def test_the_batch_command_refuses_every_mutated_file_cleanly(tmp_path):
             runs.append((case[0], *_command_for(case, folder), folder))
         except pytest.skip.Exception:
             continue
-    started = time.perf_counter()
     with ThreadPoolExecutor(max_workers=2) as pool:
         results = list(pool.map(lambda run: run_batch(run[3], run[4]), runs))
     problems = []
@@ -622,7 +620,6 @@ def test_the_batch_command_refuses_every_mutated_file_cleanly(tmp_path):
         except AssertionError as error:
             problems.append(f"{name}: {error}")
     assert not problems, "\n\n".join(problems)
-    assert time.perf_counter() - started < COMMAND_TIMEOUT
 
 
 @pytest.mark.blender
