@@ -11,6 +11,7 @@ import re
 import subprocess
 import sys
 import tomllib
+import urllib.parse
 import zipfile
 from pathlib import Path
 
@@ -43,8 +44,9 @@ def load_build_tool():
 
 
 def checkout_modules(folder: str) -> set[str]:
-    """The .py files of pca_blend/<folder> as archive names."""
-    return {path.relative_to(ROOT).as_posix() for path in (ROOT / "pca_blend" / folder).glob("*.py")}
+    """The .py files of pca_blend/<folder> and its sub-packages, as archive names."""
+    return {path.relative_to(ROOT).as_posix() for path in (ROOT / "pca_blend" / folder).rglob("*.py")
+            if "__pycache__" not in path.parts}
 
 
 @pytest.fixture(scope="module")
@@ -78,7 +80,14 @@ def test_manifest_names_the_pca_blend_add_on():
     assert manifest["id"] == "pca_blend"
     assert manifest["name"] == "PCA Blend"
     assert manifest["type"] == "add-on"
-    assert manifest["maintainer"].strip()
+
+
+def test_manifest_gives_a_maintainer_contact_and_a_website():
+    manifest = load_manifest()
+    # Blender's own form, "Maintainer Name <username@addr.com>": a name and an address to write to.
+    assert re.fullmatch(r"[^<>@]*\S <[^<>@\s]+@[^<>@\s]+\.[a-z]{2,}>", manifest["maintainer"]), manifest["maintainer"]
+    website = urllib.parse.urlsplit(manifest["website"])
+    assert website.scheme == "https" and "." in website.netloc and website.path.strip("/"), manifest["website"]
 
 
 def test_manifest_version_matches_pyproject():
@@ -123,7 +132,7 @@ def test_zip_holds_manifest_entry_point_and_license(zip_names):
 
 def test_zip_holds_every_core_module(zip_names):
     modules = checkout_modules("core")
-    assert "pca_blend/core/__init__.py" in modules
+    assert {"pca_blend/core/__init__.py", "pca_blend/core/io/bvh.py"} <= modules  # sub-packages too
     assert modules <= zip_names
 
 
@@ -161,6 +170,18 @@ def test_validator_accepts_the_checkout():
 
 def test_validator_accepts_the_zip(built_zip):
     load_build_tool().validate(built_zip)
+
+
+@needs_bpy
+def test_validator_checks_the_website(tmp_path):
+    (tmp_path / "__init__.py").write_text((ROOT / "__init__.py").read_text())
+    website = load_manifest()["website"]
+    manifest = MANIFEST.read_text().replace(f'website = "{website}"', f'website = " {website}"')
+    assert f'website = " {website}"' in manifest
+    (tmp_path / "blender_manifest.toml").write_text(manifest)
+    build_tool = load_build_tool()
+    with pytest.raises(build_tool.BuildError, match="website"):
+        build_tool.validate(tmp_path)
 
 
 @needs_bpy
@@ -283,8 +304,7 @@ def test_core_imports_without_bpy(tmp_path):
     assert result.returncode == 0, result.stderr
     imported = set(json.loads(result.stdout.splitlines()[-1]))
     expected = {
-        f"pca_blend.core.{path.stem}"
-        for path in (ROOT / "pca_blend" / "core").glob("*.py")
-        if path.stem != "__init__"
-    }
-    assert expected and expected <= imported
+        ".".join(Path(name).with_suffix("").parts).removesuffix(".__init__")
+        for name in checkout_modules("core")
+    } - {"pca_blend.core"}
+    assert "pca_blend.core.io.bvh" in expected and expected <= imported
