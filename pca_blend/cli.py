@@ -20,7 +20,7 @@ import time
 from . import __version__
 from .core.io.atomic import check_writable, staged_outputs
 from .core.align.modes import ALIGN_MODES
-from .core.cleanup.steps import CleanupSettings
+from .core.cleanup.steps import DEFAULT_CLAMP_DEG, CleanupSettings
 from .core.method.blend import DEFAULT_RECIPE, DEFAULT_SIGMA, analyze_pair, choose_n_components, finish_blend
 from .core.method.pair import DEFAULT_ALIGN, DEFAULT_BASE, check_request, prepare_pair
 from .core.method.spaces import DEFAULT_SPACE, SPACES
@@ -70,9 +70,12 @@ def build_parser() -> argparse.ArgumentParser:
                              "planted with two-bone IK)")
     parser.add_argument("--smooth", type=float, metavar="HZ",
                         help="zero-phase low-pass filter of the result's rotations, cut-off in Hz (default off)")
-    parser.add_argument("--clamp", type=float, metavar="DEG",
-                        help="hold each rotation channel within the range the inputs span, widened by DEG degrees "
-                             "(default off)")
+    limits = parser.add_mutually_exclusive_group()
+    limits.add_argument("--clamp", type=float, metavar="DEG", default=DEFAULT_CLAMP_DEG,
+                        help="hold each joint within the range the inputs span, widened by DEG degrees "
+                             f"(default {DEFAULT_CLAMP_DEG:g}; in the tangent space along each joint's main axes)")
+    limits.add_argument("--no-clamp", dest="clamp", action="store_const", const=None,
+                        help="no joint limits: the recipe's sum as it is (eq9 then shows what the paper warns of)")
     parser.add_argument("--report", metavar="REPORT.json", help="write a JSON report")
     parser.add_argument("--preview", metavar="OUT.svg",
                         help="write a picture: the σ(k) curve and stick figures of A, B and the result")

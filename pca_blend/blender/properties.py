@@ -6,6 +6,7 @@ from bpy.props import (
 )
 
 from ..core.method import analysis
+from ..core.cleanup.steps import DEFAULT_CLAMP_DEG
 from ..core.method.pair import DEFAULT_ALIGN
 from ..core.method.spaces import DEFAULT_SPACE
 from ..core.method.recipes import PRESETS, PRESET_DESCRIPTIONS
@@ -91,9 +92,10 @@ class PCABLEND_PG_settings(bpy.types.PropertyGroup):
                              description="Low-pass filter the result's rotations (zero phase) against jitter")
     smooth_hz: FloatProperty(name="Cut-off", default=6.0, min=0.1, soft_max=30.0, unit='NONE',
                              description="Cut-off frequency of the smoothing, in Hz")
-    use_clamp: BoolProperty(name="Limit joints", default=False,
-                            description="Hold each rotation channel within the range the two inputs span")
-    clamp_deg: FloatProperty(name="Widen", default=5.0, min=0.0, soft_max=45.0,
+    use_clamp: BoolProperty(name="Limit joints", default=True,
+                            description="Hold each joint within the range the two inputs span (off: the recipe's "
+                                        "sum as it is)")
+    clamp_deg: FloatProperty(name="Widen", default=DEFAULT_CLAMP_DEG, min=0.0, soft_max=45.0,
                              description="Degrees by which the inputs' range is widened")
     live: BoolProperty(
         name="Live", default=False,

@@ -16,13 +16,26 @@ from ..errors import PcaBlendError
 from ..motion.clip import Clip
 
 
+DEFAULT_CLAMP_DEG = 3.0  # joint limits on by default: README, "Knees and elbows"
+
+
 @dataclass(frozen=True)
 class CleanupSettings:
     """Which clean-up steps to run, and how strongly."""
 
     foot_lock: bool = True  # keep the base clip's planted feet planted (two-bone IK)
     smooth_hz: float | None = None  # zero-phase low-pass of the result's rotations, cut-off in Hz
-    clamp_deg: float | None = None  # hold each rotation channel within the inputs' range plus this
+    clamp_deg: float | None = DEFAULT_CLAMP_DEG  # hold each joint within the inputs' range plus this
+
+
+@dataclass(frozen=True)
+class RowsAndClips:
+    """How the clean-up moves between a blend's rows (the rotation space) and clips."""
+
+    to_clip: Callable[[np.ndarray, Clip | None], Clip]  # rows -> clip (position channels from the clip given)
+    to_rows: Callable[[Clip], np.ndarray]  # clip -> rows, as the analysis sees it
+    input_ranges: tuple[np.ndarray, np.ndarray]  # all of A's and B's rows: the joint limits keep to them
+    limit_basis: np.ndarray | None = None  # (K, K) the axes the joint limits hold (None: each channel)
 
 
 @dataclass(frozen=True)
@@ -31,7 +44,8 @@ class Cleanup:
 
     clip: Clip
     clamp_deg: float | None = None
-    clamp_held: int | None = None  # rotation values held at the widened range of the inputs
+    clamp_held: int | None = None  # row values held at the widened range of the inputs, before the lock
+    clamp_held_after_lock: int | None = None  # the same on the locked legs (limits hold on the result)
     smooth_hz: float | None = None
     jerk_before: float | None = None  # mean jerk of the rotation channels, rad/s³
     jerk_after: float | None = None
@@ -41,24 +55,20 @@ class Cleanup:
     notes: tuple[str, ...] = field(default=())
 
 
-def clean_up(rotations: np.ndarray, raw: Clip, rebuild: Callable[[np.ndarray], Clip],
-             input_ranges: tuple[np.ndarray, np.ndarray], base_clip: Clip, settings: CleanupSettings,
-             limit_basis: np.ndarray | None = None, *, up: str = "y", root: int | None = None) -> Cleanup:
-    """Apply the clean-up that `settings` ask for to the blend (`rotations` made `raw`).
+def clean_up(rows: np.ndarray, raw: Clip, space: RowsAndClips, base_clip: Clip, settings: CleanupSettings, *,
+             up: str = "y", root: int | None = None) -> Cleanup:
+    """Apply the clean-up that `settings` ask for to the blend (``rows`` made ``raw``).
 
-    ``rebuild`` turns cleaned rotations back into a clip as `raw` was made; ``input_ranges``
-    are all of A's and B's rotations as analysed, whose range the joint limits keep to;
-    ``base_clip`` says where the feet stand; ``limit_basis`` (K, K) the axes the joint limits
-    hold (None: each channel); ``up`` and ``root`` (the motion root's joint index) say which
-    way the foot lock lowers the root, and through which joint.
+    In order: joint limits, smoothing, the foot lock on the base clip's contacts, then the
+    joint limits once more on the rotations the lock wrote (a foot held planted must not bend
+    a knee or an ankle beyond what the inputs do; the lock gives way there). ``base_clip``
+    says where the feet stand; ``up`` and ``root`` (the motion root's joint index) which way
+    the lock lowers the root, and through which joint.
     """
-    clamp_held = jerk_before = jerk_after = None
-    cleaned = rotations
+    clamp_held = clamp_again = jerk_before = jerk_after = None
+    cleaned = rows
     if settings.clamp_deg is not None:
-        from .limits import clamp_to_inputs
-
-        clamped = clamp_to_inputs(cleaned, *input_ranges, settings.clamp_deg, limit_basis)
-        cleaned, clamp_held = clamped.values, int(clamped.held)
+        cleaned, clamp_held = _limited(cleaned, space, settings.clamp_deg)
     frame_time = base_clip.frame_time
     if settings.smooth_hz is not None:
         from .filters import lowpass, mean_jerk
@@ -66,7 +76,7 @@ def clean_up(rotations: np.ndarray, raw: Clip, rebuild: Callable[[np.ndarray], C
         jerk_before = mean_jerk(cleaned, frame_time)
         cleaned = lowpass(cleaned, frame_time, settings.smooth_hz)
         jerk_after = mean_jerk(cleaned, frame_time)
-    clip = raw if cleaned is rotations else rebuild(cleaned)
+    clip = raw if cleaned is rows else space.to_clip(cleaned, None)
 
     lock = contacts = feet = None
     notes = []
@@ -84,5 +94,16 @@ def clean_up(rotations: np.ndarray, raw: Clip, rebuild: Callable[[np.ndarray], C
         else:
             clip = lock.clip
             notes.extend(f"foot lock: {note}" for note in lock.notes)
-    return Cleanup(clip, settings.clamp_deg, clamp_held, settings.smooth_hz, jerk_before, jerk_after, lock,
-                   contacts, feet, tuple(notes))
+            if settings.clamp_deg is not None:
+                limited, clamp_again = _limited(space.to_rows(clip), space, settings.clamp_deg)
+                if clamp_again:
+                    clip = space.to_clip(limited, clip)
+    return Cleanup(clip, settings.clamp_deg, clamp_held, clamp_again, settings.smooth_hz, jerk_before, jerk_after,
+                   lock, contacts, feet, tuple(notes))
+
+
+def _limited(rows: np.ndarray, space: RowsAndClips, widen_deg: float) -> tuple[np.ndarray, int]:
+    from .limits import clamp_to_inputs
+
+    clamped = clamp_to_inputs(rows, *space.input_ranges, widen_deg, space.limit_basis)
+    return clamped.values, int(clamped.held)

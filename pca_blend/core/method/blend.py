@@ -10,11 +10,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..cleanup.steps import Cleanup, CleanupSettings, clean_up
+from ..cleanup.steps import DEFAULT_CLAMP_DEG, Cleanup, CleanupSettings, RowsAndClips, clean_up
 from ..errors import PcaBlendError
 from ..motion.clip import Clip
 from .analysis import Analysis, fit_pca
-from .pair import DEFAULT_ALIGN, DEFAULT_BASE, PreparedPair, prepare_pair, result_clip
+from .pair import DEFAULT_ALIGN, DEFAULT_BASE, PreparedPair, analysed_poses, prepare_pair, result_clip
 from .recipes import Recipe, evaluate_recipe, parse_recipe
 from .spaces import DEFAULT_SPACE
 
@@ -36,7 +36,7 @@ class BlendSettings:
     space: str = DEFAULT_SPACE  # the coordinates the PCA sees: 'tangent' or 'euler'
     foot_lock: bool = True  # keep the base clip's planted feet planted (two-bone IK)
     smooth_hz: float | None = None  # zero-phase low-pass of the result's rotations, cut-off in Hz
-    clamp_deg: float | None = None  # hold each rotation within the inputs' range plus this
+    clamp_deg: float | None = DEFAULT_CLAMP_DEG  # hold each joint within the inputs' range plus this (None: off)
 
     @property
     def cleanup(self) -> CleanupSettings:
@@ -108,8 +108,10 @@ def finish_blend(pair: PreparedPair, analysis: Analysis, recipe: Recipe, n_compo
     rows = blend_rows(pair, analysis, recipe, n_components)
     raw = result_clip(pair, rows, name)
     base = pair.base_clip
-    done = clean_up(rows, raw, lambda cleaned: result_clip(pair, cleaned, name), (pair.a_all, pair.b_all),
-                    base, cleanup, limit_basis=pair.space.limit_basis(pair.a_all, pair.b_all), up=pair.up,
-                    root=base.skeleton.joint_index(pair.motion_root))
+    space = RowsAndClips(
+        to_clip=lambda cleaned, template: result_clip(pair, cleaned, name, template),
+        to_rows=lambda clip: pair.space.encode(analysed_poses(pair, clip)),
+        input_ranges=(pair.a_all, pair.b_all), limit_basis=pair.space.limit_basis(pair.a_all, pair.b_all))
+    done = clean_up(rows, raw, space, base, cleanup, up=pair.up, root=base.skeleton.joint_index(pair.motion_root))
     return BlendResult(done.clip, pair, analysis, recipe, n_components, float(analysis.sigma_at(n_components)),
                        rows, raw, done)

@@ -79,6 +79,7 @@ def blend_figures(result: BlendResult) -> dict:
         "pops": _pops(final_poses, a_on_base, b_on_base, pair),
         "raw_pops": _pops(raw_poses, a_on_base, b_on_base, pair),
         "hinges": _hinges(final_poses, pair),
+        "raw_hinges": _hinges(raw_poses, pair),
         "largest_channel": dict(zip(("label", "share"), largest_channel_share(
             np.concatenate([pair.fit_a, pair.fit_b]), list(space.coordinate_labels())))),
     }
@@ -86,6 +87,7 @@ def blend_figures(result: BlendResult) -> dict:
     lock = cleanup.foot_lock
     figures["cleanup"] = {
         "clamp_deg": cleanup.clamp_deg, "clamp_held": cleanup.clamp_held,
+        "clamp_held_after_lock": cleanup.clamp_held_after_lock,
         "smooth_hz": cleanup.smooth_hz, "jerk_before": cleanup.jerk_before, "jerk_after": cleanup.jerk_after,
         "foot_lock": lock is not None,
         "locked_frames": None if lock is None else int(lock.locked_frames),

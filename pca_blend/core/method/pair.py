@@ -227,10 +227,11 @@ def _euler_warnings(layout: Layout, poses: list[Poses]) -> list[str]:
     return euler_warnings(joints)
 
 
-def result_clip(pair: PreparedPair, rows: np.ndarray, name: str) -> Clip:
+def result_clip(pair: PreparedPair, rows: np.ndarray, name: str, template: Clip | None = None) -> Clip:
     """The base clip with a blend's rows as its rotations: its timeline, root path, hierarchy
     and heading; every joint's Euler channels continuous along time and on the branch (and
-    kind of triple) nearest the base's own."""
+    kind of triple) nearest the base's own. ``template`` (a clip of the base's frames, e.g.
+    one whose root the foot lock lowered) gives the position channels instead of the base."""
     layout = pair.layout
     poses = pair.space.decode(rows)
     base_clip = pair.base_clip
@@ -241,7 +242,7 @@ def result_clip(pair: PreparedPair, rows: np.ndarray, name: str) -> Clip:
         angles[:, joint_columns] = match_branch(own[:, joint_columns], make_continuous(angles[:, joint_columns], order))[0]
     if layout.single_columns.size:
         angles[:, layout.single_columns] = align_branch(own[:, layout.single_columns], angles[:, layout.single_columns])
-    motion = base_clip.motion.copy()
+    motion = (base_clip if template is None else template).motion.copy()
     motion[:, columns] = angles
     clip = base_clip.with_motion(motion, name=name, source="")
     if pair.facing is not None:
