@@ -143,7 +143,7 @@ def test_a_skeleton_with_one_leg_names_the_problem():
         Joint("LeftFoot", 2, np.array([0.0, -45.0, 0.0]), rotations, np.array([0.0, -8.0, 10.0])),
         Joint("Head", 0, np.array([0.0, 60.0, 0.0]), rotations, end_site=np.array([0.0, 10.0, 0.0])),
     )
-    with pytest.raises(PcaBlendError, match="only a left foot.*'LeftFoot' and 'Head'"):
+    with pytest.raises(PcaBlendError, match=r"top joint 'Hips'.*\(at 'LeftFoot'\) have no mirror images"):
         find_feet(Skeleton(joints))
 
 

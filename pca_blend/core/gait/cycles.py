@@ -10,14 +10,16 @@ runs into its first) is read around the seam, and all of it counts as cycles.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 
+from ..errors import PcaBlendError
+from ..motion.clip import ROTATION_CHANNELS, Clip
 from ..rotations.euler import axis_rotation
 from ..rotations.so3 import geodesic_angle
-from ..motion.clip import ROTATION_CHANNELS, Clip
-from ..gait.contacts import SIDES, detect_contacts, remove_flicker
-from ..errors import PcaBlendError
+from .contacts import detect_contacts, remove_flicker
+from .feet import SIDES, Foot, find_feet, gait_pair
 
 # A clip loops when the mean joint rotation from its last frame to its first is below this,
 # or below LOOP_STEPS typical frame-to-frame steps where frames are far apart (low rates).
@@ -145,15 +147,27 @@ def _longest_boundaries(own: np.ndarray, other: np.ndarray, max_frames: float) -
     return np.array(best)
 
 
-def find_cycles(clip: Clip, contacts: np.ndarray | None = None) -> GaitCycles | None:
+def gait_contacts(clip: Clip, up: str = "y", feet: Sequence[Foot] | None = None) -> np.ndarray:
+    """(F, 2) contacts [left, right] of the feet that set the gait cycles (``gait_pair`` of
+    ``feet``, found from the skeleton if None)."""
+    feet = find_feet(clip.skeleton, up) if feet is None else tuple(feet)
+    left, right = gait_pair(feet, clip.skeleton)
+    return detect_contacts(clip, (feet[left], feet[right]), up)
+
+
+def find_cycles(
+    clip: Clip, contacts: np.ndarray | None = None, up: str = "y", feet: Sequence[Foot] | None = None
+) -> GaitCycles | None:
     """Whole gait cycles of a clip, or None when there is none.
 
+    ``contacts`` (F, 2) are those of the gait pair [left, right]; if None they are
+    detected (``gait_contacts``: heights along ``up``, the pair chosen from ``feet``).
     The cycles are those of the foot with more of them, the right foot on a tie (the
     paper's cycle: a right step, then a left step). A loop (``seam_angle`` small, measured
     against the frame-to-frame change) is read around the seam and covers the whole clip,
     provided both feet strike in it; otherwise the longest run of consecutive whole cycles.
     """
-    contacts = detect_contacts(clip) if contacts is None else np.asarray(contacts, dtype=bool)
+    contacts = gait_contacts(clip, up, feet) if contacts is None else np.asarray(contacts, dtype=bool)
     if contacts.shape != (clip.frame_count, 2):
         raise PcaBlendError(
             f"contacts of shape {contacts.shape} do not fit clip {clip.name!r} "
