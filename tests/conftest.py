@@ -31,6 +31,23 @@ def mocap_files() -> list[Path]:
     return sorted(folder.glob("*.bvh")) if folder else []
 
 
+def rigs_dir() -> Path | None:
+    """Real rigged characters: $PCA_BLEND_RIGS_DIR, else the rigs folder beside the real clips."""
+    folder = os.environ.get("PCA_BLEND_RIGS_DIR")
+    if folder:
+        return Path(folder) if Path(folder).is_dir() else None
+    clips = mocap_dir()
+    return clips.parent / "rigs" if clips and (clips.parent / "rigs").is_dir() else None
+
+
+@pytest.fixture
+def rigs() -> Path:
+    folder = rigs_dir()
+    if folder is None:
+        pytest.skip("no folder of real rigs ($PCA_BLEND_RIGS_DIR, or rigs beside $PCA_BLEND_MOCAP_DIR)")
+    return folder
+
+
 @pytest.fixture
 def samples() -> tuple[Path, Path]:
     """The two bundled walks, A then B."""

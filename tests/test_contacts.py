@@ -21,6 +21,7 @@ from pca_blend.core.gait.contacts import (
 )
 from pca_blend.core.errors import PcaBlendError
 from pca_blend.core.motion.kinematics import end_site_positions, joint_positions
+from skeleton_shapes import quadruped_walk, with_still_top, z_up_clip
 
 FRAMES_PER_CYCLE = 60  # sample_bvh/README.md
 SAMPLE_NAMES = ("walk_a", "walk_b")
@@ -424,3 +425,71 @@ def test_real_foot_skate_per_leg_length_does_not_depend_on_units(mocap, name):
     assert inches.leg_lengths_per_second == pytest.approx(base.leg_lengths_per_second, rel=1e-9)
     assert inches.units_per_second == pytest.approx(2.54 * base.units_per_second, rel=1e-9)
     assert inches.contact_frames == base.contact_frames
+
+
+# --- any up axis, any top joint, any number of feet
+
+
+@pytest.mark.parametrize("name", SAMPLE_NAMES)
+def test_sample_contacts_are_the_same_z_up(name):
+    clip = sample(name)
+    turned = z_up_clip(clip)
+    assert np.array_equal(detect_contacts(turned, up="z"), detect_contacts(clip))
+    contacts = detect_contacts(clip)
+    skate, turned_skate = foot_skate(clip, contacts), foot_skate(turned, contacts, up="z")
+    assert turned_skate.units_per_second == pytest.approx(skate.units_per_second, rel=1e-9)
+    assert turned_skate.contact_frames == skate.contact_frames
+
+
+@pytest.mark.mocap
+@pytest.mark.parametrize("name", REAL)
+def test_real_contacts_are_the_same_z_up(mocap, name):
+    clip = real(str(mocap), name)
+    assert np.array_equal(detect_contacts(z_up_clip(clip), up="z"), detect_contacts(clip))
+
+
+def test_a_walk_under_a_still_top_joint_has_the_same_contacts():
+    clip = sample("walk_b")
+    assert np.array_equal(detect_contacts(with_still_top(clip)), detect_contacts(clip))
+
+
+def near_a_change(plan: np.ndarray, frames: np.ndarray) -> bool:
+    """Whether every frame lies within one frame of a change of the planned column."""
+    changes = np.flatnonzero(np.diff(plan.astype(int))) + 1
+    return all(np.min(np.abs(changes - frame)) <= 1 for frame in frames)
+
+
+@pytest.mark.parametrize("front_raise", [0.0, 8.0])
+def test_a_quadrupeds_four_feet_stand_when_planned(front_raise):
+    # With the front paws 8 cm (0.25 leg lengths) above the hind paws in the rest pose,
+    # and standing there, the front feet keep a ground of their own.
+    walk = quadruped_walk(front_raise=front_raise)
+    contacts = detect_contacts(walk.clip)
+    assert contacts.shape == (walk.clip.frame_count, 4)
+    for k in range(4):
+        wrong = np.flatnonzero(contacts[:, k] != walk.stance[:, k])
+        assert len(wrong) <= 4 and near_a_change(walk.stance[:, k], wrong), (k, wrong)
+
+
+def test_a_quadrupeds_contacts_are_the_same_z_up():
+    walk = quadruped_walk()
+    assert np.array_equal(detect_contacts(z_up_clip(walk.clip), up="z"), detect_contacts(walk.clip))
+
+
+def test_a_quadrupeds_standing_paws_do_not_skate():
+    walk = quadruped_walk()
+    stance = walk.stance
+    inner = stance & np.roll(stance, 1, axis=0) & np.roll(stance, -1, axis=0)  # away from lift-off and touch-down
+    skate = foot_skate(walk.clip, inner)
+    assert skate.contact_frames == int(inner.sum())
+    assert skate.units_per_second < 1e-9
+    swing = foot_skate(walk.clip, ~stance)
+    assert swing.units_per_second > 50.0  # faster than the body (50 cm/s) on average
+
+
+def test_contacts_of_some_feet_are_their_columns():
+    walk = quadruped_walk()
+    feet = find_feet(walk.clip.skeleton)
+    assert np.array_equal(detect_contacts(walk.clip, feet[2:]), detect_contacts(walk.clip)[:, 2:])
+    with pytest.raises(PcaBlendError, match=r"\(192 frames, 2 feet\)"):
+        foot_skate(walk.clip, np.ones((192, 4), dtype=bool), feet[2:])

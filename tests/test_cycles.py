@@ -13,11 +13,14 @@ from pca_blend.core.gait.cycles import (
     LOOP_DEGREES,
     GaitCycles,
     find_cycles,
+    gait_contacts,
     frame_at_phase,
     phase_of_frames,
     seam_angle,
 )
 from pca_blend.core.errors import PcaBlendError
+from pca_blend.core.gait.feet import find_feet
+from skeleton_shapes import quadruped_walk, z_up_clip
 
 FRAMES_PER_CYCLE = 60  # sample_bvh/README.md: 4 cycles of 60 frames, right heel strikes 0, 60, ...
 SAMPLE_NAMES = ("walk_a", "walk_b")
@@ -245,3 +248,42 @@ def test_found_cycles_round_trip_through_the_phase_maps(mocap):
     phase = phase_of_frames(cycles, clip.frame_count)
     assert frame_at_phase(cycles, phase[inside]) == pytest.approx(inside, abs=1e-9)
     assert np.all(np.diff(phase) > 0)
+
+
+# --- any up axis, any number of feet
+
+
+@pytest.mark.parametrize("name", SAMPLE_NAMES)
+def test_sample_cycles_are_the_same_z_up(name):
+    clip = sample(name)
+    turned, plain = find_cycles(z_up_clip(clip), up="z"), find_cycles(clip)
+    assert np.array_equal(turned.boundaries, plain.boundaries)
+    assert (turned.foot, turned.cyclic) == (plain.foot, plain.cyclic)
+
+
+@pytest.mark.mocap
+@pytest.mark.parametrize("name", REAL)
+def test_real_cycles_are_the_same_z_up(mocap, name):
+    clip = real(str(mocap), name)
+    turned, plain = find_cycles(z_up_clip(clip), up="z"), find_cycles(clip)
+    assert (turned is None) == (plain is None)
+    if plain is not None:
+        assert np.array_equal(turned.boundaries, plain.boundaries)
+
+
+def test_a_quadrupeds_cycles_are_those_of_its_hind_pair():
+    # The hind right paw strikes at 0.4 s + 0.8 s k (frames 24 + 48 k at 60 fps); contacts
+    # begin at most a frame late (the speed is a central difference).
+    walk = quadruped_walk()
+    cycles = find_cycles(walk.clip)
+    assert (cycles.count, cycles.foot, cycles.cyclic) == (4, "right", True)
+    assert np.all(np.abs(cycles.boundaries - (24 + 48 * np.arange(5))) <= 1)
+
+
+def test_cycles_of_a_chosen_pair_of_feet():
+    # The front right paw strikes a quarter cycle after the hind right: frames 36 + 48 k.
+    walk = quadruped_walk()
+    feet = find_feet(walk.clip.skeleton)
+    cycles = find_cycles(walk.clip, feet=feet[2:])
+    assert np.all(np.abs(cycles.boundaries - (36 + 48 * np.arange(5))) <= 1)
+    assert np.array_equal(gait_contacts(walk.clip, feet=feet[2:]), detect_contacts(walk.clip, feet[2:]))

@@ -9,10 +9,12 @@ chain (top to bottom):
 - the *knee* is the joint between the leg's top and the ankle nearest halfway along the
   bones;
 - the *hip* is the joint whose rotation swings the thigh: the knee's parent, or where the
-  thigh is split into numbered segments (Rigify's ``DEF-thigh.L.001``), the first segment.
-  Split segments are never knee or ankle;
+  thigh is split into segments (Rigify's ``DEF-thigh.L.001``: numbered, or lying on the
+  straight line of the thigh), the first segment. Segments split off by name are never
+  knee or ankle;
 - the *toe* is the ankle's child towards the lowest point below it (the ball of the foot),
-  else the ankle's End Site when it does not point up.
+  or the ankle's End Site when that is the lowest; none when nothing below the ankle lies
+  lower than it.
 
 Left and right come from the joints' names when every pair has one of each; otherwise from
 the side of the body: left = up x forward, forward being the way the toes point from the
@@ -29,11 +31,11 @@ from typing import Sequence
 import numpy as np
 
 from ..errors import PcaBlendError
-from ..motion.axes import horizontal, up_vector
+from ..motion.axes import up_vector
 from ..motion.clip import Skeleton
-from ..motion.limbs import HANG_SHARE, find_limbs
-from ..motion.rest import bone_length, rest_points, rest_positions
-from ..motion.roots import ancestors, children, common_ancestor, depth, top_joint
+from ..motion.limbs import HANG_SHARE, find_limbs, lowest_below
+from ..motion.rest import bone_length, distance_to_segment, rest_positions
+from ..motion.roots import ancestors, common_ancestor, depth, top_joint
 from .joint_names import continues_parent, side_of
 
 SIDES = ("left", "right")
@@ -44,6 +46,9 @@ ANKLE_SHARE = 1.0 / 3.0
 # The toes point one way when the mean of their ankle-to-toe directions across the ground
 # is at least this long (a unit each): more than 30 degrees from the vertical.
 FORWARD_CLEAR = 0.5
+# A joint within this share of a bone's length from the straight line of that bone only
+# splits it (CMU 131's hip lies 8% off the line from its LHipJoint to the knee).
+SEGMENT_TOLERANCE = 0.01
 _CONVENTIONAL_FORWARD = {"y": np.array([0.0, 0.0, 1.0]), "z": np.array([0.0, -1.0, 0.0])}
 
 
@@ -97,33 +102,36 @@ def _leg_above(skeleton: Skeleton, chain: Sequence[int], ankle_at: int) -> tuple
         return None
     halfway = 0.5 * (path[0] + path[ankle_at])
     knee_at = min(knees, key=lambda k: abs(path[k] - halfway))
+    positions = rest_positions(skeleton)
     hip_at = knee_at - 1
-    while hip_at > 0 and continues_parent(skeleton, chain[hip_at]):
+    # Up to the thigh's first segment: split by name, or lying on the line of the thigh.
+    while hip_at > 0 and (continues_parent(skeleton, chain[hip_at]) or _splits_bone(
+            positions[chain[hip_at]], positions[chain[hip_at - 1]], positions[chain[knee_at]])):
         hip_at -= 1
     if continues_parent(skeleton, chain[hip_at]):
         return None  # the thigh's first segment lies above the leg's own joints
     return chain[hip_at], chain[knee_at]
 
 
+def _splits_bone(point: np.ndarray, start: np.ndarray, end: np.ndarray) -> bool:
+    """Whether a joint lies on the straight bone from start to end (within SEGMENT_TOLERANCE
+    of its length): it only splits that bone."""
+    return distance_to_segment(point, start, end) <= SEGMENT_TOLERANCE * float(np.linalg.norm(end - start))
+
+
 def _toe_of(skeleton: Skeleton, ankle: int, up: np.ndarray) -> tuple[int | None, bool]:
     """(toe, toe_end_site) of an ankle: its child towards the lowest point below it (the
-    ball of the foot), else its End Site when that does not point up, else none."""
-    below = {j for j in range(len(skeleton.joints)) if ankle in ancestors(skeleton, j)}
-    points = [p for p in rest_points(skeleton) if p.joint in below]
-    if points:
-        bottom = min(float(p.position @ up) for p in points)
-        low = [p for p in points if float(p.position @ up) <= bottom + 1e-9 * (1.0 + abs(bottom))]
-        # Of points as low (toe tip and heel), the one furthest from the ankle: the toe tip.
-        ankle_position = rest_positions(skeleton)[ankle]
-        lowest = max(low, key=lambda p: float(np.linalg.norm(p.position - ankle_position)))
-        joint = lowest.joint
-        while skeleton.joints[joint].parent != ankle:
-            joint = skeleton.joints[joint].parent
-        return joint, False
-    site = skeleton.joints[ankle].end_site
-    if site is not None and float(np.asarray(site, dtype=float) @ up) <= 0.0:
+    ball of the foot), or its End Site when that is the lowest; none when the lowest point
+    lies above the ankle."""
+    lowest = lowest_below(skeleton, up, ankle)
+    if lowest is None or float((lowest.position - rest_positions(skeleton)[ankle]) @ up) > 0.0:
+        return None, False
+    if lowest.joint == ankle:
         return ankle, True
-    return None, False
+    joint = lowest.joint
+    while skeleton.joints[joint].parent != ankle:
+        joint = skeleton.joints[joint].parent
+    return joint, False
 
 
 def _leg_of_limb(skeleton: Skeleton, chain: Sequence[int], tip_end_site: bool, up: np.ndarray) -> _Leg | None:
@@ -219,7 +227,9 @@ def _feet_by_shape(skeleton: Skeleton, up: str) -> tuple[Foot, ...]:
     vertical = up_vector(up)
     search = find_limbs(skeleton, vertical)
     if not search.limbs:
-        if not search.paired_ends:
+        if not search.low_ends:
+            why = "no End Site or end joint lies near the bottom of the rest pose"
+        elif not search.paired_ends:
             why = (f"the ends near the bottom of the rest pose (at {_quoted(skeleton, search.low_ends)}) "
                    f"have no mirror images on the other side of the body")
         else:

@@ -4,9 +4,9 @@ What a leg looks like, whatever the joints are called: in the rest pose it leave
 downwards (along the up axis) and ends at the bottom of the skeleton, and it has a mirror
 image on the other side of the body. Read from the rest pose:
 
-- the *low points* are the joints and End Sites within LOW_SHARE of the skeleton's height
-  above its lowest point; points whose joints hang from one low joint (ankle, toes, heel)
-  form one *foot*, ending in its lowest point;
+- the *low ends* are the End Sites and the joints without children within LOW_SHARE of
+  the skeleton's height above its lowest point; ends whose joints hang from one low joint
+  (toes and heel from the ankle) form one *foot*, ending in its lowest point;
 - *helper bones* are side branches lying along a sibling's bone (twist and share bones of
   the thigh or calf): never a foot;
 - a foot is a limb's end when another foot mirrors it (the same bones, as long and as
@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .clip import Skeleton
-from .rest import RestPoint, bone_length, rest_points, rest_positions
+from .rest import RestPoint, bone_length, distance_to_segment, rest_points, rest_positions
 from .roots import ancestors, children, common_ancestor
 
 # Share of the skeleton's height (along up) above its lowest point where feet end. Feet end
@@ -37,6 +37,8 @@ HELPER_TOLERANCE = 0.05
 # Mirror images have bones as long and as steep, and ends as high, within this share of
 # the longer limb's length (CMU 131's legs differ by 8% in one toe bone: 0.9% of the leg).
 MIRROR_TOLERANCE = 0.1
+# Points this close in height (share of the skeleton's height) are as low as each other.
+TIE_SHARE = 0.01
 # A limb hangs when its end lies below the joint it hangs from by at least this share of
 # its length along the bones (legs: 0.65-0.8; an arm read along a wrong up axis: near 0).
 HANG_SHARE = 0.5
@@ -105,12 +107,6 @@ def _subtree_points(shape: _Shape, index: int) -> list[np.ndarray]:
     return [point.position for point in shape.points if point.joint in inside]
 
 
-def _on_segment(point: np.ndarray, start: np.ndarray, end: np.ndarray, tolerance: float) -> bool:
-    along = end - start
-    t = float(np.clip((point - start) @ along / (along @ along), 0.0, 1.0))
-    return float(np.linalg.norm(point - (start + t * along))) <= tolerance
-
-
 def _helper_joints(shape: _Shape) -> set[int]:
     """Joints of side branches that lie along a sibling's bone (twist and share bones), with
     everything below them."""
@@ -124,16 +120,18 @@ def _helper_joints(shape: _Shape) -> set[int]:
                 length = float(np.linalg.norm(end - start))
                 if sibling == child or length == 0.0:
                     continue
-                if all(_on_segment(p, start, end, HELPER_TOLERANCE * length) for p in points):
+                if all(distance_to_segment(p, start, end) <= HELPER_TOLERANCE * length for p in points):
                     helpers.add(child)
                     break
     return helpers | {j for j in range(len(shape.skeleton.joints)) if helpers & set(shape.above[j])}
 
 
 def _low_feet(shape: _Shape, helpers: set[int]) -> list[RestPoint]:
-    """The lowest point of each low foot: low points grouped by a low common joint."""
+    """The lowest point of each low foot: low ends grouped by a low common joint."""
     low_share = LOW_SHARE * shape.height
-    low = [p for p in shape.points if p.joint not in helpers and shape.level(p.position) <= low_share]
+    # Ends only: a joint with children (a root bone on the floor) is no foot.
+    ends = [p for p in shape.points if p.end_site or not children(shape.skeleton, p.joint)]
+    low = [p for p in ends if p.joint not in helpers and shape.level(p.position) <= low_share]
     group = list(range(len(low)))
 
     def find(k: int) -> int:
@@ -154,15 +152,26 @@ def _low_feet(shape: _Shape, helpers: set[int]) -> list[RestPoint]:
     return feet
 
 
-def _lowest(shape: _Shape, members: list[RestPoint]) -> RestPoint:
-    """The lowest point of a foot; of points as low (the toe tip and the heel), the one
-    furthest along the bones from the foot's common joint (the toe tip)."""
-    common = members[0].joint
-    for point in members[1:]:
-        common = shape.lca(common, point.joint)
+def _lowest(shape: _Shape, members: list[RestPoint], top: int | None = None) -> RestPoint:
+    """The lowest of some points; of points as low (within TIE_SHARE of the skeleton's
+    height: a toe tip and a heel), the one furthest along the bones from ``top`` (their
+    common joint by default): the toe tip."""
+    if top is None:
+        top = members[0].joint
+        for point in members[1:]:
+            top = shape.lca(top, point.joint)
     bottom = min(shape.level(p.position) for p in members)
-    near = [p for p in members if shape.level(p.position) <= bottom + 0.01 * shape.height]
-    return max(near, key=lambda p: shape.path(common, p))
+    near = [p for p in members if shape.level(p.position) <= bottom + TIE_SHARE * shape.height]
+    return max(near, key=lambda p: shape.path(top, p))
+
+
+def lowest_below(skeleton: Skeleton, up: np.ndarray, joint: int) -> RestPoint | None:
+    """The lowest point below a joint (its End Site, the joints and End Sites under it),
+    the toe tip rather than the heel (``_lowest``); None if there is none."""
+    shape = _Shape(skeleton, up)
+    members = [p for p in shape.points
+               if (p.joint == joint and p.end_site) or joint in shape.above[p.joint]]
+    return _lowest(shape, members, joint) if members else None
 
 
 def _bones(shape: _Shape, top: int, tip: RestPoint) -> list[np.ndarray]:

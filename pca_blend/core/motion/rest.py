@@ -51,3 +51,12 @@ def skeleton_size(skeleton: Skeleton) -> float:
 def bone_length(skeleton: Skeleton, index: int) -> float:
     """Length of the bone from a joint's parent to the joint (its OFFSET)."""
     return float(np.linalg.norm(skeleton.joints[index].offset))
+
+
+def distance_to_segment(point: np.ndarray, start: np.ndarray, end: np.ndarray) -> float:
+    """Distance from a point to the segment from ``start`` to ``end`` (to ``start`` when the
+    segment has no length)."""
+    along = end - start
+    squared = float(along @ along)
+    t = float(np.clip((point - start) @ along / squared, 0.0, 1.0)) if squared > 0.0 else 0.0
+    return float(np.linalg.norm(point - (start + t * along)))
