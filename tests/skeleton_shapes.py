@@ -286,6 +286,28 @@ def biped_3dsmax(pose: str = "T") -> Rig:
     return _human("biped_3dsmax", build, pose)
 
 
+def bone_axis_rest(pose: str = "T") -> Rig:
+    """A rig whose rest pose lays every bone along its own X axis (as the Bandai Namco
+    motion dataset writes its files): spine and left limbs along +X, right limbs along -X,
+    the legs beside the spine; a still joint_Root above Hips. Only the motion makes it stand."""
+    del pose  # the rest pose is the same whatever the arms do
+    b = _Builder()
+    b.add("joint_Root", None, (0, 0, 0))
+    b.add("Hips", "joint_Root", (0, HIP_HEIGHT, 0))
+    b.joints[-1] = replace(b.joints[-1], channels=POSITIONS + ROTATIONS)
+    chest = b.chain("Hips", [("Spine", (16, 0, 0)), ("Chest", (9, -0.4, 0))])
+    b.chain(chest, [("Neck", (16, 0, 0)), ("Head", (6.5, 0, 0), (0, 0, 0))])
+    feet = []
+    for side, sign in SIDE_SIGNS:
+        s = side[0].upper()
+        b.chain(chest, [(f"Shoulder_{s}", (13, -0.2, sign * 5)), (f"UpperArm_{s}", (sign * 5.3, 0, 0)),
+                        (f"LowerArm_{s}", (sign * 24, 0, 0)), (f"Hand_{s}", (sign * 22, 0, 0), (0, 0, 0))])
+        b.chain("Hips", [(f"UpperLeg_{s}", (-2.2, -sign * 6.5, 0)), (f"LowerLeg_{s}", (sign * 39, 0, 0)),
+                         (f"Foot_{s}", (sign * 41, 0, 0)), (f"Toes_{s}", (sign * 11.8, 0, 0), (0, 0, 0))])
+        feet.append((side, f"UpperLeg_{s}", f"LowerLeg_{s}", f"Foot_{s}", f"Toes_{s}"))
+    return Rig("bone_axis_rest", b.skeleton(), tuple(feet))
+
+
 def unnamed(rig: Rig) -> Rig:
     """The rig with every joint renamed joint0, joint1, ...: nothing to learn from names."""
     names = {joint.name: f"joint{index}" for index, joint in enumerate(rig.skeleton.joints)}

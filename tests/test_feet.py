@@ -18,6 +18,7 @@ from skeleton_shapes import (
     THIGH,
     Rig,
     blender_suffixes,
+    bone_axis_rest,
     character_creator,
     gltf_skeleton,
     mixamo,
@@ -247,11 +248,23 @@ def test_a_name_that_is_no_joint_is_refused_with_the_joints_listed():
         find_feet(rig.skeleton, names=["LeftFoot", "mixamorig:RightFoot"])
 
 
-@pytest.mark.parametrize("name", ["mixamorig:Head", "mixamorig:Hips", "mixamorig:Spine"])
-def test_a_joint_with_no_leg_above_it_is_refused(name):
+@pytest.mark.parametrize("name, where", [
+    ("mixamorig:Hips", "it is the top joint"),
+    ("mixamorig:Spine1", "no knee and hip joints between it and 'mixamorig:Hips'"),
+])
+def test_a_joint_with_no_leg_above_it_is_refused(name, where):
     rig = mixamo()
-    with pytest.raises(PcaBlendError, match=rf"joint '{name}' has no leg above it.*joints are mixamorig:Hips"):
+    with pytest.raises(PcaBlendError, match=rf"joint '{name}' has no leg above it \({where}\): .*joints are mixamorig:Hips"):
         find_feet(rig.skeleton, names=[name])
+
+
+def test_a_rest_pose_showing_no_legs_falls_back_on_the_names():
+    # Every bone along X, as the Bandai Namco dataset writes it: nothing hangs down.
+    rig = bone_axis_rest()
+    assert named(rig, find_feet(rig.skeleton)) == rig.feet
+    assert named(rig, find_feet(rig.skeleton, names=["Foot_R", "Foot_L"])) == (rig.feet[1], rig.feet[0])
+    with pytest.raises(PcaBlendError, match=r"top joint 'joint0'.*no End Site or end joint lies near the bottom.*nor are a left and a right foot named"):
+        find_feet(unnamed(rig).skeleton)
 
 
 def test_an_ankle_named_twice_is_refused():
@@ -295,7 +308,7 @@ def test_limbs_too_short_for_a_knee_say_so():
 
 def test_legs_read_along_the_wrong_up_axis_do_not_hang():
     with pytest.raises(PcaBlendError, match=r"up axis Y\).*do not hang down from the body"):
-        find_feet(z_up(mixamo()).skeleton, "y")
+        find_feet(z_up(unnamed(mixamo())).skeleton, "y")
 
 
 # --- the gait pair

@@ -33,10 +33,10 @@ import numpy as np
 from ..errors import PcaBlendError
 from ..motion.axes import up_vector
 from ..motion.clip import Skeleton
-from ..motion.limbs import HANG_SHARE, find_limbs, lowest_below
+from ..motion.limbs import find_limbs, lowest_below
 from ..motion.rest import bone_length, distance_to_segment, rest_positions
 from ..motion.roots import ancestors, common_ancestor, depth, top_joint
-from .joint_names import continues_parent, side_of
+from .joint_names import continues_parent, leg_part, side_of
 
 SIDES = ("left", "right")
 # The foot (the ankle and below) is shorter than this share of the leg (hip socket to
@@ -210,32 +210,22 @@ def _feet_of_pairs(skeleton: Skeleton, pairs: list[tuple[_Leg, _Leg]], up: str) 
     )
 
 
-def _no_feet(skeleton: Skeleton, up: str, why: str) -> PcaBlendError:
-    top = skeleton.joints[top_joint(skeleton)].name
-    return PcaBlendError(
-        f"cannot find the feet of the skeleton (top joint '{top}', up axis {up.upper()}): looked "
-        f"for legs (hip, knee, ankle) hanging down from the body in mirrored pairs to the bottom "
-        f"of the rest pose, but {why}; name the ankle joints to use instead"
-    )
-
-
 def _quoted(skeleton: Skeleton, joints: Sequence[int]) -> str:
     return ", ".join(f"'{skeleton.joints[j].name}'" for j in joints)
 
 
-def _feet_by_shape(skeleton: Skeleton, up: str) -> tuple[Foot, ...]:
+def _feet_by_shape(skeleton: Skeleton, up: str) -> tuple[Foot, ...] | str:
+    """The feet from the rest pose's shape, or why there are none."""
     vertical = up_vector(up)
     search = find_limbs(skeleton, vertical)
     if not search.limbs:
         if not search.low_ends:
-            why = "no End Site or end joint lies near the bottom of the rest pose"
-        elif not search.paired_ends:
-            why = (f"the ends near the bottom of the rest pose (at {_quoted(skeleton, search.low_ends)}) "
-                   f"have no mirror images on the other side of the body")
-        else:
-            why = (f"the mirrored ends near the bottom (at {_quoted(skeleton, search.paired_ends)}) "
-                   f"do not hang down from the body")
-        raise _no_feet(skeleton, up, why)
+            return "no End Site or end joint lies near the bottom of the rest pose"
+        if not search.paired_ends:
+            return (f"the ends near the bottom of the rest pose (at {_quoted(skeleton, search.low_ends)}) "
+                    f"have no mirror images on the other side of the body")
+        return (f"the mirrored ends near the bottom (at {_quoted(skeleton, search.paired_ends)}) "
+                f"do not hang down from the body")
     pairs = []
     for k in range(0, len(search.limbs), 2):
         legs = [_leg_of_limb(skeleton, limb.chain, limb.tip.end_site, vertical) for limb in search.limbs[k:k + 2]]
@@ -243,8 +233,41 @@ def _feet_by_shape(skeleton: Skeleton, up: str) -> tuple[Foot, ...]:
             pairs.append((legs[0], legs[1]))
     if not pairs:
         ends = [limb.tip.joint for limb in search.limbs]
-        raise _no_feet(skeleton, up, f"the limbs ending at {_quoted(skeleton, ends)} are too short for hip, knee and ankle")
+        return f"the limbs ending at {_quoted(skeleton, ends)} are too short for hip, knee and ankle"
     return _feet_of_pairs(skeleton, pairs, up)
+
+
+def _foot_by_words(skeleton: Skeleton, side: str, up: np.ndarray) -> _Leg | None:
+    """One side's leg as the joint names say (LeftFoot, lfoot, Foot_L; knee and hip the
+    nearest so named up the chain, else the next joints up), or None."""
+    parts = [leg_part(joint.name) for joint in skeleton.joints]
+    on_side = [i for i, (joint_side, _) in enumerate(parts) if joint_side == side]
+    ankles = [i for i in on_side if parts[i][1] == "ankle"]
+    toes = [i for i in on_side if parts[i][1] == "toe"]
+    if ankles:
+        ankle = ankles[0]
+    elif toes and skeleton.joints[toes[0]].parent >= 0:
+        ankle = skeleton.joints[toes[0]].parent  # a named toe hangs from the ankle
+    else:
+        return None
+    chain = ancestors(skeleton, ankle)
+    knee = next((i for i in chain if parts[i][1] == "knee"), chain[0] if chain else None)
+    above_knee = chain[chain.index(knee) + 1:] if knee is not None else []
+    if not above_knee:
+        return None
+    hip = next((i for i in above_knee if parts[i][1] == "hip"), above_knee[0])
+    toe, toe_end_site = next(((i, False) for i in toes if skeleton.joints[i].parent == ankle), None) or _toe_of(skeleton, ankle, up)
+    return _Leg(hip, knee, ankle, toe, toe_end_site)
+
+
+def _feet_by_words(skeleton: Skeleton, up: str) -> tuple[Foot, Foot] | None:
+    """(left, right) as the joint names say, or None."""
+    legs = [_foot_by_words(skeleton, side, up_vector(up)) for side in SIDES]
+    if legs[0] is None or legs[1] is None:
+        return None
+    if {legs[0].hip, legs[0].knee, legs[0].ankle} & {legs[1].hip, legs[1].knee, legs[1].ankle}:
+        return None  # a joint of both legs (the pelvis as a hip): not two legs
+    return tuple(Foot(side, leg.hip, leg.knee, leg.ankle, leg.toe, leg.toe_end_site) for side, leg in zip(SIDES, legs))
 
 
 def _all_joints(skeleton: Skeleton) -> str:
@@ -279,18 +302,13 @@ def _feet_by_name(skeleton: Skeleton, up: str, names: Sequence[str]) -> tuple[Fo
                 break
             chain.append(joint)
         chain.reverse()
+        # The rest pose need not show a standing leg here: only the joints above count.
         above = _leg_above(skeleton, chain, len(chain) - 1)
-        if above is not None:
-            hip, knee = above
-            drop = float((positions[hip] - positions[ankle]) @ vertical)
-            length = sum(bone_length(skeleton, j) for j in chain[chain.index(hip) + 1:])
-            if not (length > 0.0 and drop >= HANG_SHARE * length):
-                above = None
         if above is None:
-            name = skeleton.joints[ankle].name
+            where = "it is the top joint" if branch == ankle else (
+                f"no knee and hip joints between it and '{skeleton.joints[branch].name}'")
             raise PcaBlendError(
-                f"joint '{name}' has no leg above it (a hip and a knee above it, hanging down "
-                f"along {up.upper()}): {_all_joints(skeleton)}"
+                f"joint '{skeleton.joints[ankle].name}' has no leg above it ({where}): {_all_joints(skeleton)}"
             )
         toe, toe_end_site = _toe_of(skeleton, ankle, vertical)
         legs.append(_Leg(above[0], above[1], ankle, toe, toe_end_site))
@@ -306,14 +324,27 @@ def _feet_by_name(skeleton: Skeleton, up: str, names: Sequence[str]) -> tuple[Fo
 def find_feet(skeleton: Skeleton, up: str = "y", names: Sequence[str] | None = None) -> tuple[Foot, ...]:
     """The feet of a skeleton whose up axis is ``up`` ('y' or 'z').
 
-    Found from the skeleton's shape: pair by pair from the back to the front, each pair
+    Found from the rest pose's shape: pair by pair from the back to the front, each pair
     (left, right), so a biped gives (left, right) and a quadruped (hind left, hind right,
-    front left, front right). With ``names`` (ankle joint names), exactly those feet in
-    that order, hip and knee found up each chain.
+    front left, front right). Where the rest pose shows no legs (rigs whose rest pose lays
+    every bone along one axis), (left, right) as the joint names say (LeftFoot, lfoot,
+    Foot_L, ...). With ``names`` (ankle joint names), exactly those feet in that order,
+    hip and knee found up each chain.
     """
     if names is not None:
         return _feet_by_name(skeleton, up, list(names))
-    return _feet_by_shape(skeleton, up)
+    feet = _feet_by_shape(skeleton, up)
+    if isinstance(feet, str):
+        feet = _feet_by_words(skeleton, up) or feet
+    if isinstance(feet, str):
+        top = skeleton.joints[top_joint(skeleton)].name
+        raise PcaBlendError(
+            f"cannot find the feet of the skeleton (top joint '{top}', up axis {up.upper()}): looked "
+            f"for legs (hip, knee, ankle) hanging down from the body in mirrored pairs to the bottom "
+            f"of the rest pose, but {feet}; nor are a left and a right foot named (LeftFoot, lfoot, "
+            f"Foot_L, ...); name the ankle joints to use instead"
+        )
+    return feet
 
 
 def _pair_distance(skeleton: Skeleton, root: int, joint: int) -> int:

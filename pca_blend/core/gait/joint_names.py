@@ -23,6 +23,13 @@ _GLUED_PARTS = (
     "shin", "calf", "leg", "upleg", "arm", "forearm", "upperarm", "collar", "heel", "ball",
     "toebase", "lowerleg", "upperleg",
 )
+# What the rest of a name (``side_and_part``) says a joint of the leg is.
+_LEG_PARTS = {
+    "ankle": ("foot", "ankle"),
+    "toe": ("toe", "toes", "toebase", "ball"),
+    "knee": ("leg", "knee", "tibia", "shin", "calf", "lowerleg", "shank"),
+    "hip": ("upleg", "upperleg", "hip", "femur", "thigh"),
+}
 _WORD = re.compile(r"[A-Z]+(?![a-z])|[A-Z]?[a-z]+|[0-9]+")
 _NUMBERED = re.compile(r"(.+?)[ ._\-][0-9]+")
 
@@ -71,6 +78,14 @@ def side_and_part(name: str) -> tuple[str | None, str]:
         after, before = words[k + 1:], words[:k]
         return side, "".join(after if any(not w.isdigit() for w in after) else before)
     return None, "".join(words)
+
+
+def leg_part(name: str) -> tuple[str | None, str | None]:
+    """(side, 'hip' | 'knee' | 'ankle' | 'toe' | None) as a joint's name says:
+    'LeftUpLeg' -> ('left', 'hip'), 'CC_Base_R_Foot' -> ('right', 'ankle'); twist and helper
+    bones say nothing ('thigh_twist_01_l' -> ('left', None))."""
+    side, part = side_and_part(name)
+    return side, next((kind for kind, words in _LEG_PARTS.items() if part in words), None)
 
 
 def continues_parent(skeleton: Skeleton, index: int) -> bool:
