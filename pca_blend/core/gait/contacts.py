@@ -18,7 +18,7 @@ from ..errors import PcaBlendError
 from ..motion.axes import heights, horizontal
 from ..motion.clip import Clip, Skeleton
 from ..motion.kinematics import joint_transforms
-from ..motion.rest import rest_positions  # noqa: F401  (re-exported: callers import it from here)
+from ..motion.rest import rest_positions
 from .feet import SIDES, Foot, find_feet, leg_length  # noqa: F401  (re-exported)
 from .joint_names import side_and_part  # noqa: F401  (re-exported)
 

@@ -1,20 +1,8 @@
 """The feet of a skeleton, from its shape: hip, knee, ankle and toe of every leg.
 
 The legs are the limbs that hang from the body to the bottom of the rest pose in mirrored
-pairs (``motion.limbs``): two for a biped, four for a quadruped. Along each leg's own
-chain (top to bottom):
-
-- the *ankle* is the highest joint below which less than ANKLE_SHARE of the leg's length
-  remains (the foot is short next to thigh and shin; a digitigrade leg's hock counts);
-- the *knee* is the joint between the leg's top and the ankle nearest halfway along the
-  bones;
-- the *hip* is the joint whose rotation swings the thigh: the knee's parent, or where the
-  thigh is split into segments (Rigify's ``DEF-thigh.L.001``: numbered, or lying on the
-  straight line of the thigh), the first segment. Segments split off by name are never
-  knee or ankle;
-- the *toe* is the ankle's child towards the lowest point below it (the ball of the foot),
-  or the ankle's End Site when that is the lowest; none when nothing below the ankle lies
-  lower than it.
+pairs (``motion.limbs``): two for a biped, four for a quadruped; ``gait.legs`` reads hip,
+knee, ankle and toe along each. Where the rest pose shows no legs, the joint names decide.
 
 Left and right come from the joints' names when every pair has one of each; otherwise from
 the side of the body: left = up x forward, forward being the way the toes point from the
@@ -33,22 +21,16 @@ import numpy as np
 from ..errors import PcaBlendError
 from ..motion.axes import up_vector
 from ..motion.clip import Skeleton
-from ..motion.limbs import find_limbs, lowest_below
-from ..motion.rest import bone_length, distance_to_segment, rest_positions
+from ..motion.limbs import find_limbs
+from ..motion.rest import bone_length, rest_positions
 from ..motion.roots import ancestors, common_ancestor, depth, top_joint
-from .joint_names import continues_parent, leg_part, side_of
+from .joint_names import side_of
+from .legs import Leg, leg_above, leg_by_words, leg_of_limb, toe_of
 
 SIDES = ("left", "right")
-# The foot (the ankle and below) is shorter than this share of the leg (hip socket to
-# toe tip along the bones). Measured: CMU 131 0.17, CMU 137/142 0.21, the samples 0.20;
-# the Fox's hock 0.30; the knee leaves 0.5 or more.
-ANKLE_SHARE = 1.0 / 3.0
 # The toes point one way when the mean of their ankle-to-toe directions across the ground
 # is at least this long (a unit each): more than 30 degrees from the vertical.
 FORWARD_CLEAR = 0.5
-# A joint within this share of a bone's length from the straight line of that bone only
-# splits it (CMU 131's hip lies 8% off the line from its LHipJoint to the knee).
-SEGMENT_TOLERANCE = 0.01
 _CONVENTIONAL_FORWARD = {"y": np.array([0.0, 0.0, 1.0]), "z": np.array([0.0, -1.0, 0.0])}
 
 
@@ -79,82 +61,7 @@ def leg_length(skeleton: Skeleton, foot: Foot) -> float:
     return length
 
 
-@dataclass(frozen=True)
-class _Leg:
-    hip: int
-    knee: int
-    ankle: int
-    toe: int | None
-    toe_end_site: bool
-
-
-def _path_along(skeleton: Skeleton, chain: Sequence[int]) -> np.ndarray:
-    """Length along the bones from above ``chain[0]`` (its bone included) to each joint."""
-    return np.cumsum([bone_length(skeleton, joint) for joint in chain])
-
-
-def _leg_above(skeleton: Skeleton, chain: Sequence[int], ankle_at: int) -> tuple[int, int] | None:
-    """(hip, knee) of a chain whose ankle is ``chain[ankle_at]``: the knee nearest halfway
-    from the chain's top to the ankle, the hip at the top of the knee's thigh bone."""
-    path = _path_along(skeleton, chain)
-    knees = [k for k in range(1, ankle_at) if not continues_parent(skeleton, chain[k])]
-    if not knees:
-        return None
-    halfway = 0.5 * (path[0] + path[ankle_at])
-    knee_at = min(knees, key=lambda k: abs(path[k] - halfway))
-    positions = rest_positions(skeleton)
-    hip_at = knee_at - 1
-    # Up to the thigh's first segment: split by name, or lying on the line of the thigh.
-    while hip_at > 0 and (continues_parent(skeleton, chain[hip_at]) or _splits_bone(
-            positions[chain[hip_at]], positions[chain[hip_at - 1]], positions[chain[knee_at]])):
-        hip_at -= 1
-    if continues_parent(skeleton, chain[hip_at]):
-        return None  # the thigh's first segment lies above the leg's own joints
-    return chain[hip_at], chain[knee_at]
-
-
-def _splits_bone(point: np.ndarray, start: np.ndarray, end: np.ndarray) -> bool:
-    """Whether a joint lies on the straight bone from start to end (within SEGMENT_TOLERANCE
-    of its length): it only splits that bone."""
-    return distance_to_segment(point, start, end) <= SEGMENT_TOLERANCE * float(np.linalg.norm(end - start))
-
-
-def _toe_of(skeleton: Skeleton, ankle: int, up: np.ndarray) -> tuple[int | None, bool]:
-    """(toe, toe_end_site) of an ankle: its child towards the lowest point below it (the
-    ball of the foot), or its End Site when that is the lowest; none when the lowest point
-    lies above the ankle."""
-    lowest = lowest_below(skeleton, up, ankle)
-    if lowest is None or float((lowest.position - rest_positions(skeleton)[ankle]) @ up) > 0.0:
-        return None, False
-    if lowest.joint == ankle:
-        return ankle, True
-    joint = lowest.joint
-    while skeleton.joints[joint].parent != ankle:
-        joint = skeleton.joints[joint].parent
-    return joint, False
-
-
-def _leg_of_limb(skeleton: Skeleton, chain: Sequence[int], tip_end_site: bool, up: np.ndarray) -> _Leg | None:
-    """The leg's joints along a limb's own chain, or None when it is too short for them."""
-    path = _path_along(skeleton, chain)
-    total = path[-1] + (float(np.linalg.norm(skeleton.joints[chain[-1]].end_site)) if tip_end_site else 0.0)
-    if not total > 0.0:
-        return None
-    ankle_at = next(
-        (k for k in range(2, len(chain))
-         if not continues_parent(skeleton, chain[k]) and total - path[k] <= ANKLE_SHARE * total),
-        None,
-    )
-    if ankle_at is None:
-        return None
-    above = _leg_above(skeleton, chain, ankle_at)
-    if above is None:
-        return None
-    toe, toe_end_site = _toe_of(skeleton, chain[ankle_at], up)
-    return _Leg(above[0], above[1], chain[ankle_at], toe, toe_end_site)
-
-
-def _toe_point(skeleton: Skeleton, leg: _Leg, positions: np.ndarray) -> np.ndarray:
+def _toe_point(skeleton: Skeleton, leg: Leg, positions: np.ndarray) -> np.ndarray:
     if leg.toe is None:
         return positions[leg.ankle]
     if leg.toe_end_site:
@@ -162,7 +69,7 @@ def _toe_point(skeleton: Skeleton, leg: _Leg, positions: np.ndarray) -> np.ndarr
     return positions[leg.toe]
 
 
-def _forward(skeleton: Skeleton, legs: Sequence[_Leg], up: str) -> np.ndarray:
+def _forward(skeleton: Skeleton, legs: Sequence[Leg], up: str) -> np.ndarray:
     """(3,) unit forward direction in the ground plane: the way the toes point, when they
     clearly point one way, else the file convention."""
     positions = rest_positions(skeleton)
@@ -178,21 +85,21 @@ def _forward(skeleton: Skeleton, legs: Sequence[_Leg], up: str) -> np.ndarray:
     return _CONVENTIONAL_FORWARD[up]
 
 
-def _sides_by_name(skeleton: Skeleton, leg: _Leg) -> str | None:
+def _sides_by_name(skeleton: Skeleton, leg: Leg) -> str | None:
     """The side the leg's joint names agree on (None if they give none or disagree)."""
     joints = [leg.hip, leg.knee, leg.ankle] + ([leg.toe] if leg.toe is not None else [])
     sides = {side_of(skeleton.joints[j].name) for j in joints} - {None}
     return sides.pop() if len(sides) == 1 else None
 
 
-def _lateral(skeleton: Skeleton, legs: Sequence[_Leg], up: str) -> np.ndarray:
+def _lateral(skeleton: Skeleton, legs: Sequence[Leg], up: str) -> np.ndarray:
     """Each leg's ankle along the body's left (up x forward) direction."""
     left = np.cross(up_vector(up), _forward(skeleton, legs, up))
     positions = rest_positions(skeleton)
     return np.array([positions[leg.ankle] @ left for leg in legs])
 
 
-def _feet_of_pairs(skeleton: Skeleton, pairs: list[tuple[_Leg, _Leg]], up: str) -> tuple[Foot, ...]:
+def _feet_of_pairs(skeleton: Skeleton, pairs: list[tuple[Leg, Leg]], up: str) -> tuple[Foot, ...]:
     """Feet pair by pair from the back to the front, each pair (left, right)."""
     legs = [leg for pair in pairs for leg in pair]
     named = [(_sides_by_name(skeleton, a), _sides_by_name(skeleton, b)) for a, b in pairs]
@@ -228,7 +135,7 @@ def _feet_by_shape(skeleton: Skeleton, up: str) -> tuple[Foot, ...] | str:
                 f"do not hang down from the body")
     pairs = []
     for k in range(0, len(search.limbs), 2):
-        legs = [_leg_of_limb(skeleton, limb.chain, limb.tip.end_site, vertical) for limb in search.limbs[k:k + 2]]
+        legs = [leg_of_limb(skeleton, limb.chain, limb.tip.end_site, vertical) for limb in search.limbs[k:k + 2]]
         if legs[0] is not None and legs[1] is not None:
             pairs.append((legs[0], legs[1]))
     if not pairs:
@@ -237,32 +144,9 @@ def _feet_by_shape(skeleton: Skeleton, up: str) -> tuple[Foot, ...] | str:
     return _feet_of_pairs(skeleton, pairs, up)
 
 
-def _foot_by_words(skeleton: Skeleton, side: str, up: np.ndarray) -> _Leg | None:
-    """One side's leg as the joint names say (LeftFoot, lfoot, Foot_L; knee and hip the
-    nearest so named up the chain, else the next joints up), or None."""
-    parts = [leg_part(joint.name) for joint in skeleton.joints]
-    on_side = [i for i, (joint_side, _) in enumerate(parts) if joint_side == side]
-    ankles = [i for i in on_side if parts[i][1] == "ankle"]
-    toes = [i for i in on_side if parts[i][1] == "toe"]
-    if ankles:
-        ankle = ankles[0]
-    elif toes and skeleton.joints[toes[0]].parent >= 0:
-        ankle = skeleton.joints[toes[0]].parent  # a named toe hangs from the ankle
-    else:
-        return None
-    chain = ancestors(skeleton, ankle)
-    knee = next((i for i in chain if parts[i][1] == "knee"), chain[0] if chain else None)
-    above_knee = chain[chain.index(knee) + 1:] if knee is not None else []
-    if not above_knee:
-        return None
-    hip = next((i for i in above_knee if parts[i][1] == "hip"), above_knee[0])
-    toe, toe_end_site = next(((i, False) for i in toes if skeleton.joints[i].parent == ankle), None) or _toe_of(skeleton, ankle, up)
-    return _Leg(hip, knee, ankle, toe, toe_end_site)
-
-
 def _feet_by_words(skeleton: Skeleton, up: str) -> tuple[Foot, Foot] | None:
     """(left, right) as the joint names say, or None."""
-    legs = [_foot_by_words(skeleton, side, up_vector(up)) for side in SIDES]
+    legs = [leg_by_words(skeleton, side, up_vector(up)) for side in SIDES]
     if legs[0] is None or legs[1] is None:
         return None
     if {legs[0].hip, legs[0].knee, legs[0].ankle} & {legs[1].hip, legs[1].knee, legs[1].ankle}:
@@ -303,15 +187,15 @@ def _feet_by_name(skeleton: Skeleton, up: str, names: Sequence[str]) -> tuple[Fo
             chain.append(joint)
         chain.reverse()
         # The rest pose need not show a standing leg here: only the joints above count.
-        above = _leg_above(skeleton, chain, len(chain) - 1)
+        above = leg_above(skeleton, chain, len(chain) - 1)
         if above is None:
             where = "it is the top joint" if branch == ankle else (
                 f"no knee and hip joints between it and '{skeleton.joints[branch].name}'")
             raise PcaBlendError(
                 f"joint '{skeleton.joints[ankle].name}' has no leg above it ({where}): {_all_joints(skeleton)}"
             )
-        toe, toe_end_site = _toe_of(skeleton, ankle, vertical)
-        legs.append(_Leg(above[0], above[1], ankle, toe, toe_end_site))
+        toe, toe_end_site = toe_of(skeleton, ankle, vertical)
+        legs.append(Leg(above[0], above[1], ankle, toe, toe_end_site))
     sides = [_sides_by_name(skeleton, leg) for leg in legs]
     if None in sides:
         lateral = _lateral(skeleton, legs, up)

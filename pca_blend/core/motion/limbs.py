@@ -46,19 +46,18 @@ HANG_SHARE = 0.5
 
 @dataclass(frozen=True)
 class Limb:
-    """A chain hanging from the body to a low end, with a mirror image."""
+    """A chain hanging from the body to a low end."""
 
     chain: tuple[int, ...]  # its own joints, top to bottom (below ``branch``), ending at ``tip.joint``
     branch: int  # the joint it hangs from, shared with the nearest other limb
     tip: RestPoint  # its lowest point: a joint or an End Site of ``chain[-1]``
-    partner: int  # index of its mirror image among the limbs
 
 
 @dataclass(frozen=True)
 class LimbSearch:
     """The limbs found, and what was seen on the way (to say why there are none)."""
 
-    limbs: tuple[Limb, ...]
+    limbs: tuple[Limb, ...]  # limbs 2i and 2i + 1 are mirror images
     low_ends: tuple[int, ...]  # joints that carry the lowest point of each low foot
     paired_ends: tuple[int, ...]  # those of them with a mirror image
 
@@ -226,11 +225,10 @@ def _limbs(shape: _Shape, feet: list[RestPoint], pairs: list[tuple[int, int]]) -
     while pairs:
         ends = [k for pair in pairs for k in pair]
         limbs = []
-        for position, k in enumerate(ends):
+        for k in ends:
             shared = [shape.lca(feet[k].joint, feet[m].joint) for m in ends if m != k]
             branch = max(shared, key=lambda joint: len(shape.above[joint]))
-            chain = tuple(shape.below(branch, feet[k].joint))
-            limbs.append(Limb(chain, branch, feet[k], position ^ 1))
+            limbs.append(Limb(tuple(shape.below(branch, feet[k].joint)), branch, feet[k]))
         hanging = [_hangs(shape, limbs[2 * i]) and _hangs(shape, limbs[2 * i + 1]) for i in range(len(pairs))]
         if all(hanging):
             return tuple(limbs)
@@ -246,7 +244,7 @@ def _hangs(shape: _Shape, limb: Limb) -> bool:
 
 def find_limbs(skeleton: Skeleton, up: np.ndarray) -> LimbSearch:
     """The limbs hanging to the bottom of the rest pose along ``up`` (a unit (3,) vector),
-    in mirrored pairs: limb ``k``'s mirror image is ``limbs[k].partner``."""
+    in mirrored pairs: limbs 2i and 2i + 1 are mirror images."""
     shape = _Shape(skeleton, up)
     if not shape.height > 0.0:
         return LimbSearch((), (), ())

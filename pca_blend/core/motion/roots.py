@@ -2,8 +2,8 @@
 
 The top joint is the file's ROOT. The motion root is the joint whose position channels
 carry the travel: the top joint on most rigs, but some keep a still top joint and move a
-child (``joint_Root`` -> ``Hips``). Facing, the root path, the foot lock's root drop and the
-preview work on the motion root.
+child (``joint_Root`` -> ``Hips``, as the Bandai Namco dataset does). Facing, the root path,
+the foot lock's root drop and the preview belong on the motion root, not the top joint.
 """
 
 from __future__ import annotations
