@@ -107,7 +107,8 @@ def test_joints_are_matched_by_name_when_the_files_list_them_in_another_order():
     # The same motion as A, with B's columns listing the joints in another order.
     by_label = {label: a.motion[:, i] for i, label in enumerate(a.skeleton.channel_labels())}
     b = Clip("b", reordered, a.frame_time, np.stack([by_label[l] for l in reordered.channel_labels()], axis=1))
-    result = blend_clips(a, b, BlendSettings(recipe="eq9", n_components=0, align_facing=False, space="euler"))
+    result = blend_clips(a, b, BlendSettings(recipe="eq9", n_components=0, align_facing=False, space="euler",
+                                                        clamp_deg=None))
     expected = {label: 2 * by_label[label] for label in a.skeleton.channel_labels()}
     for i, label in enumerate(reordered.channel_labels()):
         if label.endswith("rotation"):

@@ -41,7 +41,7 @@ def channels_on_a_branch(a, b):
 def test_the_clamp_count_matches_an_independent_count_of_eq9s_values_outside_the_inputs_range(walks, widen):
     a, b = walks
     settings = dict(recipe="eq9", n_components=3, foot_lock=False, align_facing=False, space="euler")
-    raw = blend_clips(a, b, BlendSettings(**settings)).clip  # base B: its channels, on B's own branch
+    raw = blend_clips(a, b, BlendSettings(**settings, clamp_deg=None)).clip  # base B: its channels, on B's own branch
     a_channels, b_channels, shift = channels_on_a_branch(a, b)
     eq9 = raw.rotations + shift
     expected = count_outside(eq9, a_channels, b_channels, widen)
@@ -85,7 +85,7 @@ def test_smoothing_lowers_the_jerk_and_the_report_gives_both(walks):
 
 def test_without_clean_up_the_result_is_the_raw_blend(walks):
     a, b = walks
-    result = blend_clips(a, b, BlendSettings(n_components=3, foot_lock=False))
+    result = blend_clips(a, b, BlendSettings(n_components=3, foot_lock=False, clamp_deg=None))
     np.testing.assert_array_equal(result.clip.motion, result.raw_clip.motion)
     figures = blend_figures(result)
     assert figures["raw"]["geodesic_to_a_deg"] == figures["geodesic_to_a_deg"]

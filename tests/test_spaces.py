@@ -209,7 +209,8 @@ def test_the_tangent_blend_matches_an_independent_implementation_to_five_hundred
     a, b = pair
     count = min(a.frame_count, b.frame_count)
     a, b = _same_frames(a, count, b.frame_time), _same_frames(b, count, b.frame_time)
-    result = blend_clips(a, b, BlendSettings(recipe="eq11", n_components=n, align="resample", foot_lock=False))
+    result = blend_clips(a, b, BlendSettings(recipe="eq11", n_components=n, align="resample", foot_lock=False,
+                                             clamp_deg=None))
     names, expected = independent_tangent_eq11(a, b, n)
     got = []
     for name in names:
