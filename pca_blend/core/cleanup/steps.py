@@ -56,14 +56,16 @@ class Cleanup:
 
 
 def clean_up(rows: np.ndarray, raw: Clip, space: RowsAndClips, base_clip: Clip, settings: CleanupSettings, *,
-             up: str = "y", root: int | None = None) -> Cleanup:
+             feet: tuple | None = None, contacts: np.ndarray | None = None, up: str = "y",
+             root: int | None = None) -> Cleanup:
     """Apply the clean-up that `settings` ask for to the blend (``rows`` made ``raw``).
 
     In order: joint limits, smoothing, the foot lock on the base clip's contacts, then the
     joint limits once more on the rotations the lock wrote (a foot held planted must not bend
-    a knee or an ankle beyond what the inputs do; the lock gives way there). ``base_clip``
-    says where the feet stand; ``up`` and ``root`` (the motion root's joint index) which way
-    the lock lowers the root, and through which joint.
+    a knee or an ankle beyond what the inputs do; the lock gives way there). ``feet`` and
+    ``contacts`` (F, feet) say where the base clip's feet stand (None: no feet, no lock);
+    ``up`` and ``root`` (the motion root's joint index) which way the lock lowers the root, and
+    through which joint.
     """
     clamp_held = clamp_again = jerk_before = jerk_after = None
     cleaned = rows
@@ -78,19 +80,16 @@ def clean_up(rows: np.ndarray, raw: Clip, space: RowsAndClips, base_clip: Clip, 
         jerk_after = mean_jerk(cleaned, frame_time)
     clip = raw if cleaned is rows else space.to_clip(cleaned, None)
 
-    lock = contacts = feet = None
+    lock = None
     notes = []
-    if settings.foot_lock:
-        from ..gait.contacts import detect_contacts, find_feet
+    if settings.foot_lock and feet is not None:
         from .footlock import ground_levels, lock_feet
 
         try:
-            feet = find_feet(base_clip.skeleton)
-            contacts = detect_contacts(base_clip, feet)
             lock = lock_feet(clip, contacts, feet, up=up, root=root, floor=ground_levels(base_clip, feet, up))
-        except PcaBlendError as error:  # no two feet, or legs the IK cannot turn: leave them
+        except PcaBlendError as error:  # legs the IK cannot turn: leave them
             notes.append(f"feet not locked: {error}")
-            lock = contacts = feet = None
+            lock = None
         else:
             clip = lock.clip
             notes.extend(f"foot lock: {note}" for note in lock.notes)

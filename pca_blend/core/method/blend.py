@@ -34,6 +34,8 @@ class BlendSettings:
     align: str = DEFAULT_ALIGN
     align_facing: bool = True  # analyse without each clip's heading; the result takes the base's
     space: str = DEFAULT_SPACE  # the coordinates the PCA sees: 'tangent' or 'euler'
+    up: str | None = None  # 'y' or 'z'; None: found from the skeleton
+    feet: tuple[str, ...] | None = None  # ankle joint names; None: found from the skeleton's shape
     foot_lock: bool = True  # keep the base clip's planted feet planted (two-bone IK)
     smooth_hz: float | None = None  # zero-phase low-pass of the result's rotations, cut-off in Hz
     clamp_deg: float | None = DEFAULT_CLAMP_DEG  # hold each joint within the inputs' range plus this (None: off)
@@ -95,7 +97,8 @@ def blend_clips(clip_a: Clip, clip_b: Clip, settings: BlendSettings = BlendSetti
     """The whole method of METHOD.md on two clips, then the clean-up the settings ask for."""
     recipe = parse_recipe(settings.recipe)
     pair = prepare_pair(clip_a, clip_b, base=settings.base, frame_count=settings.frame_count,
-                        align=settings.align, align_facing=settings.align_facing, space=settings.space)
+                        align=settings.align, align_facing=settings.align_facing, space=settings.space,
+                        up=settings.up, feet=settings.feet)
     analysis = analyze_pair(pair)
     n = choose_n_components(analysis, settings.n_components, settings.sigma)
     return finish_blend(pair, analysis, recipe, n, settings.cleanup)
@@ -112,6 +115,9 @@ def finish_blend(pair: PreparedPair, analysis: Analysis, recipe: Recipe, n_compo
         to_clip=lambda cleaned, template: result_clip(pair, cleaned, name, template),
         to_rows=lambda clip: pair.space.encode(analysed_poses(pair, clip)),
         input_ranges=(pair.a_all, pair.b_all), limit_basis=pair.space.limit_basis(pair.a_all, pair.b_all))
-    done = clean_up(rows, raw, space, base, cleanup, up=pair.up, root=base.skeleton.joint_index(pair.motion_root))
+    gait = pair.base_gait
+    done = clean_up(rows, raw, space, base, cleanup, feet=None if gait is None else gait.feet,
+                    contacts=None if gait is None else gait.contacts, up=pair.up,
+                    root=base.skeleton.joint_index(pair.motion_root))
     return BlendResult(done.clip, pair, analysis, recipe, n_components, float(analysis.sigma_at(n_components)),
                        rows, raw, done)

@@ -5,8 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import PcaBlendError
-from ..gait.contacts import detect_contacts, find_feet, foot_skate
+from ..gait.contacts import foot_skate
 from ..motion.clip import Clip
 from ..rotations.so3 import geodesic_angle
 from .blend import BlendResult
@@ -34,8 +33,8 @@ def _distances(poses: Poses, a_on_base: Poses, b_on_base: Poses) -> dict:
     }
 
 
-def _skate(clip: Clip, contacts, feet, exclude=None) -> dict:
-    skate = foot_skate(clip, contacts, feet, exclude=exclude)
+def _skate(clip: Clip, contacts, feet, up: str, exclude=None) -> dict:
+    skate = foot_skate(clip, contacts, feet, exclude=exclude, up=up)
     return {"leg_lengths_per_s": float(skate.leg_lengths_per_second), "units_per_s": float(skate.units_per_second)}
 
 
@@ -100,17 +99,17 @@ def blend_figures(result: BlendResult) -> dict:
 
         figures["foot_lock"] = lock_figures(base_clip, (pair.clip_a, pair.clip_b), result.raw_clip, lock,
                                             cleanup.feet, up=pair.up)
-    try:
-        feet = find_feet(base_clip.skeleton)
-    except PcaBlendError as error:  # a skeleton without two feet: no contacts to measure
-        figures.update({"contact_frames": 0, "foot_skate": None, "foot_skate_note": str(error)})
+    gait = pair.base_gait
+    if gait is None:  # a skeleton without feet: no contacts to measure
+        figures.update({"contact_frames": 0, "foot_skate": None, "foot_skate_note": "no feet found"})
         return figures
-    contacts = detect_contacts(base_clip, feet)
+    feet, contacts = gait.feet, gait.contacts
     # Ease frames, where the lock blends in and out, are left out of the cleaned measure.
     ease = None if lock is None else lock.ease
-    raw, cleaned, own = (_skate(result.raw_clip, contacts, feet), _skate(result.clip, contacts, feet, ease),
-                         _skate(base_clip, contacts, feet))
-    figures["contact_frames"] = int(foot_skate(base_clip, contacts, feet).contact_frames)
+    up = pair.up
+    raw, cleaned, own = (_skate(result.raw_clip, contacts, feet, up), _skate(result.clip, contacts, feet, up, ease),
+                         _skate(base_clip, contacts, feet, up))
+    figures["contact_frames"] = int(np.count_nonzero(contacts))
     figures["foot_skate"] = {
         "result_leg_lengths_per_s": cleaned["leg_lengths_per_s"], "result_units_per_s": cleaned["units_per_s"],
         "raw_leg_lengths_per_s": raw["leg_lengths_per_s"], "raw_units_per_s": raw["units_per_s"],

@@ -19,7 +19,11 @@ from ..align.dtw import rotation_features
 from ..align.modes import ALIGN_MODES, Pairing, Timeline, align as align_frames
 from ..errors import PcaBlendError
 from ..motion.clip import Clip, check_frame_time
-from ..motion.roots import top_joint
+from ..gait.contacts import detect_contacts
+from ..gait.cycles import find_cycles
+from ..gait.feet import Foot, find_feet, gait_pair
+from ..motion.axes import UP_AXES, find_up_axis
+from ..motion.roots import motion_root
 from ..motion.skeletons import check_same_layout, rotation_columns_matching
 from ..rotations.continuity import make_continuous, match_branch, stabilise_pair
 from ..rotations.euler import align_branch, unwrap
@@ -44,6 +48,19 @@ class Facing:
 
 
 @dataclass(frozen=True)
+class Gait:
+    """One clip's feet (the same legs in both clips, matched by name) and where they stand."""
+
+    feet: tuple[Foot, ...]
+    contacts: np.ndarray  # (F, feet) bool
+    pair: tuple[int, int]  # the (left, right) feet whose heel strikes delimit gait cycles
+
+    @property
+    def pair_contacts(self) -> np.ndarray:
+        return self.contacts[:, list(self.pair)]
+
+
+@dataclass(frozen=True)
 class PreparedPair:
     """Two clips made comparable, their frames paired, their rows in one rotation space."""
 
@@ -62,6 +79,7 @@ class PreparedPair:
     up: str
     motion_root: str
     facing: Facing | None  # None: headings blended as they are (the paper's literal way)
+    gaits: tuple[Gait | None, Gait | None] = (None, None)  # A's and B's feet, None where none were found
     euler_repairs: tuple[str, ...] = ()  # channels whose Euler triples were switched near gimbal lock
     euler_warnings: tuple[str, ...] = ()  # ill-conditioned Euler channels (euler space)
     input_spikes: tuple[dict, ...] = ()  # single-frame capture spikes repaired for the analysis
@@ -74,6 +92,10 @@ class PreparedPair:
     @property
     def frame_count(self) -> int:
         return self.pairing.frame_count
+
+    @property
+    def base_gait(self) -> Gait | None:
+        return self.gaits[0] if self.base == "a" else self.gaits[1]
 
     @property
     def base_clip(self) -> Clip:
@@ -125,28 +147,67 @@ def check_request(base: str, align: str, space: str, frame_count) -> int | None:
     return frame_count
 
 
-def _timeline(clip: Clip, label: str, poses: Poses, layout: Layout) -> Timeline:
-    from ..gait.cycles import find_cycles
+def _timeline(clip: Clip, label: str, poses: Poses, layout: Layout, gait: Gait | None, why: str) -> Timeline:
+    def cycles():
+        if gait is None:
+            raise PcaBlendError(why)
+        return find_cycles(clip, gait.pair_contacts)
 
-    return Timeline(label, clip.source or clip.name, clip.frame_count, clip.frame_time,
-                    cycles=lambda: find_cycles(clip),
+    return Timeline(label, clip.source or clip.name, clip.frame_count, clip.frame_time, cycles=cycles,
                     features=lambda: rotation_features(poses.rotations, poses.angles[:, layout.single_columns]))
+
+
+def _up_axis(clip_a: Clip, clip_b: Clip, base: str, up: str | None, notes: list[str]) -> str:
+    """The up axis given, or found from the base clip's skeleton (said if the other's differs)."""
+    if up is not None:
+        if up not in UP_AXES:
+            raise PcaBlendError(f"the up axis must be one of {', '.join(UP_AXES)}, got {up!r}")
+        return up
+    found = {label: find_up_axis(clip.skeleton) for label, clip in (("a", clip_a), ("b", clip_b))}
+    if found["a"] != found["b"]:
+        notes.append(f"A's skeleton stands {found['a'].upper()}-up and B's {found['b'].upper()}-up; the base's "
+                     f"{found[base].upper()} is used for both (give --up to choose)")
+    return found[base]
+
+
+def _gaits(clips: tuple[Clip, Clip], base: str, up: str, names, notes: list[str]) -> tuple[tuple, str]:
+    """Each clip's feet and contacts, the feet found on the base's skeleton (or named by the
+    user) and matched by ankle name in the other; (None, None) and why, when there are none."""
+    base_clip = clips[0] if base == "a" else clips[1]
+    try:
+        feet = find_feet(base_clip.skeleton, up, names)
+        ankles = [base_clip.skeleton.joints[foot.ankle].name for foot in feet]
+        gaits = []
+        for clip in clips:
+            own = find_feet(clip.skeleton, up, ankles)
+            pair = gait_pair(own, clip.skeleton) if len(own) >= 2 else (0, 0)
+            gaits.append(Gait(own, detect_contacts(clip, own, up), pair))
+    except PcaBlendError as error:
+        why = f"no feet to find contacts with: {error}"
+        notes.append(f"{why}; gait cycles and the foot lock are skipped")
+        return (None, None), why
+    return tuple(gaits), ""
 
 
 def prepare_pair(
     clip_a: Clip, clip_b: Clip, *, base: str = DEFAULT_BASE, frame_count: int | None = None,
-    align: str = DEFAULT_ALIGN, align_facing: bool = True, space: str = DEFAULT_SPACE,
+    align: str = DEFAULT_ALIGN, align_facing: bool = True, space: str = DEFAULT_SPACE, up: str | None = None,
+    feet: tuple[str, ...] | None = None,
 ) -> PreparedPair:
-    """Check the skeletons, pair the two clips' frames and give their rows in ``space``."""
+    """Check the skeletons, pair the two clips' frames and give their rows in ``space``.
+
+    ``up`` ('y' or 'z') overrides the up axis found from the skeleton, ``feet`` (ankle joint
+    names) the feet found from its shape."""
     frame_count = check_request(base, align, space, frame_count)
     _check_clip(clip_a, "A")
     _check_clip(clip_b, "B")
     check_same_layout(clip_a, clip_b)
     layout = layout_of(clip_a.skeleton)
     b_columns = rotation_columns_matching(clip_a, clip_b)
-    up = "y"
-    root = clip_a.skeleton.joints[top_joint(clip_a.skeleton)].name
     notes: list[str] = []
+    up = _up_axis(clip_a, clip_b, base, up, notes)
+    root = motion_root([clip_a, clip_b])
+    gaits, no_feet = _gaits((clip_a, clip_b), base, up, feet, notes)
 
     work_a, work_b = clip_a, clip_b
     facing = None
@@ -176,8 +237,8 @@ def prepare_pair(
     warnings = _euler_warnings(layout, poses) if space == "euler" else []
     notes.extend(warnings)
 
-    pairing = align_frames(align, _timeline(clip_a, "A", poses[0], layout),
-                           _timeline(clip_b, "B", poses[1], layout), base, frame_count)
+    pairing = align_frames(align, _timeline(clip_a, "A", poses[0], layout, gaits[0], no_feet),
+                           _timeline(clip_b, "B", poses[1], layout, gaits[1], no_feet), base, frame_count)
     notes.extend(pairing.warnings)
 
     slerp = space == "tangent"
@@ -191,7 +252,7 @@ def prepare_pair(
     encode = rotation_space.encode
     return PreparedPair(
         clip_a, clip_b, base, rotation_space, pairing, encode(fit_a), encode(fit_b), encode(a_on_base),
-        encode(b_on_base), encode(poses[0]), encode(poses[1]), b_columns, up, root, facing,
+        encode(b_on_base), encode(poses[0]), encode(poses[1]), b_columns, up, root, facing, tuple(gaits),
         euler_repairs=tuple(repair.labels), euler_warnings=tuple(warnings), input_spikes=tuple(spikes),
         notes=tuple(notes),
     )
