@@ -692,3 +692,25 @@ def test_locking_lowers_eq9s_foot_skate(source):
     print(f"{source} eq9: base {base:.3f}, raw {raw:.3f}, cleaned {cleaned:.3f} leg lengths/s "
           f"(target {1.2 * base + 0.02:.3f}, not held)")
     assert cleaned < raw
+
+
+def test_with_the_base_given_the_feet_stand_where_the_bases_stand():
+    """The result walks the base's root path; the footprints that fit it are the base's."""
+    a, b = inputs("samples")
+    feet = find_feet(b.skeleton)
+    contacts = detect_contacts(b, feet)
+    result = blend_clips(a, b, BlendSettings(recipe="eq10", foot_lock=False, clamp_deg=None)).clip
+    locked = lock_feet(result, contacts, feet, base=b)
+    after, own = joint_transforms(locked.clip)[0], joint_transforms(b)[0]
+    for k, foot in enumerate(feet):
+        reached = contacts[:, k] & ~locked.unreached[:, k] & (locked.lift[:, k] == 0.0)
+        assert reached.sum() > 0.5 * contacts[:, k].sum()
+        gap = np.linalg.norm(after[reached, foot.ankle] - own[reached, foot.ankle], axis=-1)
+        assert gap.max() < 1e-6 * leg_length(b.skeleton, foot)
+
+
+def test_a_base_of_other_frames_is_refused():
+    a, b = inputs("samples")
+    feet = find_feet(b.skeleton)
+    with pytest.raises(PcaBlendError, match="frames and joints"):
+        lock_feet(b, detect_contacts(b, feet), feet, base=b.with_motion(b.motion[:-1]))

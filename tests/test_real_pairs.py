@@ -95,3 +95,20 @@ def test_the_paired_time_of_the_other_clip_never_goes_back_unless_it_loops(real_
 def test_no_single_channel_holds_most_of_the_variance_in_the_tangent_space(real_pair):
     _, figures = figures_of(real_pair, recipe="eq11")
     assert figures["largest_channel"]["share"] < 0.5
+
+
+@pytest.mark.parametrize("recipe", ["eq10", "eq11", "eq12", "eq13"])
+def test_no_hinge_bends_more_than_five_degrees_beyond_the_inputs_range(real_pair, recipe):
+    _, figures = figures_of(real_pair, recipe=recipe)
+    hinges = figures["hinges"]
+    assert hinges["joints"], "a walk has knees and elbows"
+    assert hinges["worst_excess_deg"] <= 5.0, hinges
+
+
+@pytest.mark.parametrize("recipe", ["eq10", "eq11", "eq12", "eq13"])
+def test_the_foot_lock_keeps_the_root_calm_the_knees_gentle_and_the_feet_out_of_the_floor(real_pair, recipe):
+    _, figures = figures_of(real_pair, recipe=recipe)
+    lock = figures["foot_lock"]
+    assert lock["root_acceleration_ratio"] <= 1.5, lock
+    assert lock["knee_speed_ratio"] <= 1.5, lock
+    assert lock["sink_max_leg_lengths"] <= 0.02 + 1e-9, lock

@@ -244,15 +244,14 @@ def _sink(ankle: np.ndarray, toe: np.ndarray, floor: np.ndarray, up: np.ndarray)
     return np.maximum(floor[0] - ankle @ up, floor[1] - toe @ up)
 
 
-def _planted_lift(frames: np.ndarray, middle: int, ankle: np.ndarray, orientation: np.ndarray, toe: np.ndarray,
-                  floor: np.ndarray, allowed: float, up: np.ndarray, hold: bool) -> float:
-    """How far one run's planted ankle point must rise for neither point of the foot to lie
-    more than ``allowed`` below its floor on any frame of the run (the foot held as planted,
-    or turned as its own with ``hold`` off; joints below the ankle as they are)."""
+def _planted_lift(frames: np.ndarray, ankle: np.ndarray, orientation: np.ndarray, toe: np.ndarray,
+                  planted: np.ndarray, turned: np.ndarray, floor: np.ndarray, allowed: float, up: np.ndarray) -> float:
+    """How far one run's planted ankle points ``planted`` (n, 3) must rise for neither point
+    of the foot to lie more than ``allowed`` below its floor on any frame of the run, the foot
+    turned to ``turned`` (n, 3, 3) (joints below the ankle as they are)."""
     local_toe = np.einsum("fji,fj->fi", orientation[frames], toe[frames] - ankle[frames])
-    turned = np.broadcast_to(orientation[middle], (len(frames), 3, 3)) if hold else orientation[frames]
-    toe_points = ankle[middle] + np.einsum("fij,fj->fi", turned, local_toe)
-    return max(0.0, float(_sink(ankle[middle], toe_points, floor, up).max()) - allowed)
+    toe_points = planted + np.einsum("fij,fj->fi", turned, local_toe)
+    return max(0.0, float(_sink(planted, toe_points, floor, up).max()) - allowed)
 
 
 # -- the root --------------------------------------------------------------------------------
@@ -399,21 +398,39 @@ def _keep_out_of_floor(clip: Clip, feet, leg_columns, contacts: np.ndarray, floo
 
 
 def _planted_poses(clip: Clip, positions, orientations, feet, plans, floor: np.ndarray, allowed: float,
-                   up: np.ndarray, hold: bool):
+                   up: np.ndarray, hold: bool, base: Clip | None):
     """(F, feet, 3) planted ankle points and (F, feet, 3, 3) foot orientations on each run's
-    frames (NaN and the identity elsewhere), and (F, feet) how far each run was lifted."""
+    frames (NaN and the identity elsewhere), and (F, feet) how far each run was lifted.
+
+    Without a ``base``, a run's planted pose is the result's own at its middle frame, held.
+    With the ``base`` clip (whose contacts and root path these are), the ankle stands where
+    the base's ankle stands on each frame of the run, and the foot turns as the base's foot
+    turns from the middle frame (a heel rolling onto the ball, lifting at push-off), from the
+    result's own orientation there: the result walks the base's root path, and the
+    footprints that fit that path are the base's. So the feet stand as still as the base's
+    do, and no knee or hip has to bend past what the inputs do to hold a foot where the
+    blend's other legs put it, or flatter than the base held it."""
     shape = (clip.frame_count, len(feet))
     targets = np.full(shape + (3,), np.nan)
     goals = np.broadcast_to(np.eye(3), shape + (3, 3)).copy()
     lift = np.zeros(shape)
+    base_positions, base_orientations = joint_transforms(base) if base is not None else (None, None)
     for k, (foot, plan) in enumerate(zip(feet, plans)):
         ankle, orientation = positions[:, foot.ankle], orientations[:, foot.ankle]
         toe = foot_points(clip, foot)[:, 1]
         for (start, stop), middle in zip(plan.runs, plan.middles):
             run = np.arange(start, stop)
-            lift[run, k] = _planted_lift(run, middle, ankle, orientation, toe, floor[k], allowed, up, hold)
-            targets[run, k] = ankle[middle] + lift[run, k, None] * up
-            goals[run, k] = orientation[middle]
+            planted = np.broadcast_to(ankle[middle], (len(run), 3)).copy()
+            turned = np.broadcast_to(orientation[middle], (len(run), 3, 3)).copy()
+            if base is not None:
+                own = base_orientations[run, foot.ankle] @ transpose(base_orientations[middle, foot.ankle])
+                planted = base_positions[run, foot.ankle].copy()
+                turned = own @ turned
+            if not hold:
+                turned = orientation[run]
+            lift[run, k] = _planted_lift(run, ankle, orientation, toe, planted, turned, floor[k], allowed, up)
+            targets[run, k] = planted + lift[run, k, None] * up
+            goals[run, k] = turned
     return targets, goals, lift
 
 
@@ -450,6 +467,7 @@ def lock_feet(
     up: str = "y",
     root: int | None = None,
     floor: np.ndarray | None = None,
+    base: Clip | None = None,
     ease_frames: int | None = None,
     drop_frames: int | None = None,
     max_root_drop: float = DEFAULT_MAX_ROOT_DROP,
@@ -462,7 +480,10 @@ def lock_feet(
     ``feet`` (default ``find_feet``). ``up`` is the file's up axis, 'y' or 'z'; ``root`` the
     joint whose position channels carry the root's drop (default the top joint). ``floor``
     is each foot's ground level along up, (feet,) or (feet, 2) for the ankle and the toe
-    point (pass the base clip's ``ground_levels``; default this clip's own). ``ease_frames``
+    point (pass the base clip's ``ground_levels``; default this clip's own). ``base``, the
+    clip whose contacts these are (same frames), plants each foot where the base's stands, as
+    the base's rolls (see `_planted_poses`); without it the foot is held still where the
+    result put it at the run's middle. ``ease_frames``
     defaults to ``default_ease_frames(clip.frame_time)``, ``drop_frames`` (half width of the
     drop's envelope window) to ``default_drop_frames``; ``max_root_drop`` and ``max_sink`` are
     in leg lengths (the shorter leg's). With ``hold_orientation`` off the foot keeps the
@@ -503,8 +524,10 @@ def lock_feet(
 
     positions, orientations = joint_transforms(clip)
     plans = [_plan(contacts[:, k], ease_frames) for k in range(len(feet))]
+    if base is not None and (base.frame_count != frame_count or base.skeleton.joint_names != clip.skeleton.joint_names):
+        raise PcaBlendError(f"the base clip {base.name!r} does not have the frames and joints of {clip.name!r}")
     targets, goals, lift = _planted_poses(clip, positions, orientations, feet, plans, floor, allowed, up_axis,
-                                          hold_orientation)
+                                          hold_orientation, base)
     carrier = _root_carrier(clip, orientations, root, feet, up_axis)
     notes = (carrier,) if isinstance(carrier, str) and max_root_drop > 0.0 and contacts.any() else ()
     need = np.zeros(frame_count)

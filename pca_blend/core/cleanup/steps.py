@@ -86,7 +86,8 @@ def clean_up(rows: np.ndarray, raw: Clip, space: RowsAndClips, base_clip: Clip, 
         from .footlock import ground_levels, lock_feet
 
         try:
-            lock = lock_feet(clip, contacts, feet, up=up, root=root, floor=ground_levels(base_clip, feet, up))
+            lock = lock_feet(clip, contacts, feet, up=up, root=root, floor=ground_levels(base_clip, feet, up),
+                             base=base_clip)
         except PcaBlendError as error:  # legs the IK cannot turn: leave them
             notes.append(f"feet not locked: {error}")
             lock = None
