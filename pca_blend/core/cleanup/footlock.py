@@ -33,11 +33,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import PcaBlendError
-from ..gait.contacts import GROUND_PERCENTILE, GROUND_SPREAD, Foot, _runs, find_feet, foot_points, leg_length
+from ..gait.contacts import Foot, true_runs, find_feet, foot_points, ground_levels, leg_length
+from ..motion.axes import up_vector
+from ..motion.roots import top_joint
+from ..rotations.continuity import nearest_triples
 from ..motion.clip import POSITION_CHANNELS, Clip
 from ..motion.kinematics import joint_transforms
 from ..rotations import so3
-from ..rotations.euler import TAU, matrix_to_euler
 from .envelope import upper_envelope
 from .legik import SOFT_REACH, hinge_axis, solve_leg, transpose
 
@@ -51,7 +53,6 @@ MAX_SINK = 0.02  # leg lengths a foot may stand below its floor (the issue: 2%)
 # step's double support; half widths of 0.1, 0.15, 0.2 and 0.25 s gave the result up to 2.4,
 # 1.7, 1.3 and 1.04 times the base's vertical root acceleration (95th percentile).
 DROP_SECONDS = 0.25
-UP_AXES = ("y", "z")
 _TINY = 1e-12
 
 
@@ -89,48 +90,6 @@ def default_ease_frames(frame_time: float) -> int:
 def default_drop_frames(frame_time: float) -> int:
     """round(DROP_SECONDS / frame_time), at least 1."""
     return max(1, int(round(DROP_SECONDS / frame_time)))
-
-
-def up_vector(up: str) -> np.ndarray:
-    """(3,) the file's unit up axis: 'y' (BVH's convention) or 'z'."""
-    if up not in UP_AXES:
-        raise PcaBlendError(f"up axis {up!r} is not 'y' or 'z'")
-    return np.eye(3)[1 if up == "y" else 2]
-
-
-def top_joint(clip: Clip) -> int:
-    """The first joint without a parent."""
-    return next(i for i, joint in enumerate(clip.skeleton.joints) if joint.parent < 0)
-
-
-def ground_levels(clip: Clip, feet: tuple[Foot, ...], up: str = "y") -> np.ndarray:
-    """(feet, 2) ground level of each foot's ankle and toe point along ``up``: the
-    GROUND_PERCENTILE of its heights over the clip, as the contacts take it (a foot that never
-    comes down takes the lowest foot's level)."""
-    axis = int(np.argmax(up_vector(up)))
-    if clip.frame_count == 0 or not feet:
-        raise PcaBlendError(f"clip {clip.name!r} has no frames or no feet to find the floor of")
-    heights = np.stack([foot_points(clip, foot)[..., axis] for foot in feet], axis=1)  # (F, feet, 2)
-    ground = np.percentile(heights, GROUND_PERCENTILE, axis=0)
-    leg = float(np.mean([leg_length(clip.skeleton, foot) for foot in feet]))
-    shared = ground.min(axis=0)
-    return np.where(ground - shared > GROUND_SPREAD * leg, shared, ground)
-
-
-def _nearest_triples(matrices: np.ndarray, order: str, reference: np.ndarray) -> np.ndarray:
-    """Euler triples (F, 3) of ``matrices`` on the branch nearest ``reference`` (F, 3): of the
-    principal triple and its twin (a0 + pi, pi - a1, a2 + pi), each channel moved by whole
-    turns to the reference, the one that lies closer."""
-    own = matrix_to_euler(matrices, order)
-    twin = own + np.array([np.pi, 0.0, np.pi])
-    twin[..., 1] = np.pi - own[..., 1]
-    own = own + TAU * np.round((reference - own) / TAU)
-    twin = twin + TAU * np.round((reference - twin) / TAU)
-    closer_twin = np.sum((twin - reference) ** 2, axis=-1) < np.sum((own - reference) ** 2, axis=-1)
-    return np.where(closer_twin[..., None], twin, own)
-
-
-# -- the skeleton ---------------------------------------------------------------------------
 
 
 def _rotation_columns(clip: Clip, joint: int) -> tuple[list[int], str]:
@@ -225,7 +184,7 @@ def _plan(contact: np.ndarray, ease_frames: int) -> _Plan:
     S the smoothstep, S(1 - x) = 1 - S(x)) sum to exactly 1: the leg goes from one run's
     pose to the next's. With longer gaps they sum to less, and never jump at a run's edge.
     """
-    runs = _runs(contact)
+    runs = true_runs(contact)
     frames = np.arange(contact.shape[0])
     weights = np.zeros((len(runs), contact.shape[0]))
     for r, (start, stop) in enumerate(runs):
@@ -363,7 +322,7 @@ def _write_leg(motion: np.ndarray, columns, frames: np.ndarray, locals_) -> None
     the branch of the channels they replace."""
     for (joint_columns, order), local in zip(columns, locals_):
         block = np.ix_(frames, joint_columns)
-        motion[block] = _nearest_triples(local, order, motion[block])
+        motion[block] = nearest_triples(local, order, motion[block])
 
 
 def _keep_out_of_floor(clip: Clip, feet, leg_columns, contacts: np.ndarray, floor: np.ndarray, allowed: float,
@@ -500,7 +459,7 @@ def lock_feet(
             f"contacts of shape {contacts.shape} do not fit clip {clip.name!r} ({frame_count} frames, {len(feet)} feet)"
         )
     up_axis = up_vector(up)
-    root = top_joint(clip) if root is None else int(root)
+    root = top_joint(clip.skeleton) if root is None else int(root)
     if not 0 <= root < len(clip.skeleton.joints):
         raise PcaBlendError(f"root joint {root} is not a joint of clip {clip.name!r}")
     ease_frames = default_ease_frames(clip.frame_time) if ease_frames is None else int(ease_frames)

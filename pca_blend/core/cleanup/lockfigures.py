@@ -20,14 +20,17 @@ from ..gait.contacts import Foot, foot_points, leg_length
 from ..motion.clip import Clip
 from ..motion.kinematics import joint_transforms
 from ..rotations.so3 import geodesic_angle
-from .footlock import FootLock, ground_levels, top_joint, up_vector
+from ..gait.contacts import ground_levels
+from ..motion.axes import up_vector
+from ..motion.roots import top_joint
+from .footlock import FootLock
 
 ACCELERATION_PERCENTILE = 95.0
 
 
 def root_vertical_acceleration(clip: Clip, root: int | None = None, up: str = "y") -> np.ndarray:
     """(F - 2,) |second difference| of the root joint's world height per s², file units."""
-    root = top_joint(clip) if root is None else root
+    root = top_joint(clip.skeleton) if root is None else root
     height = joint_transforms(clip)[0][:, root] @ up_vector(up)
     return np.abs(np.diff(height, 2)) / clip.frame_time**2
 

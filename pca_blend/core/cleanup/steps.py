@@ -83,7 +83,8 @@ def clean_up(rows: np.ndarray, raw: Clip, space: RowsAndClips, base_clip: Clip, 
     lock = None
     notes = []
     if settings.foot_lock and feet is not None:
-        from .footlock import ground_levels, lock_feet
+        from ..gait.contacts import ground_levels
+        from .footlock import lock_feet
 
         try:
             lock = lock_feet(clip, contacts, feet, up=up, root=root, floor=ground_levels(base_clip, feet, up),

@@ -83,7 +83,7 @@ def _horizontal_speed(points: np.ndarray, frame_time: float, up: str) -> np.ndar
     return np.linalg.norm(velocity, axis=-1)
 
 
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+def true_runs(mask: np.ndarray) -> list[tuple[int, int]]:
     """(start, stop) of each run of True in a 1-D bool array."""
     edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
     return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)))
@@ -93,7 +93,7 @@ def _flip_short_runs(mask: np.ndarray, value: bool, min_frames: int, keep_ends: 
     """``mask`` with runs of ``value`` shorter than ``min_frames`` flipped; with
     ``keep_ends`` the runs touching the first or last frame stay (they may go on outside)."""
     result = mask.copy()
-    for start, stop in _runs(mask == value):
+    for start, stop in true_runs(mask == value):
         at_end = start == 0 or stop == mask.shape[0]
         if stop - start < min_frames and not (keep_ends and at_end):
             result[start:stop] = not value
@@ -167,6 +167,17 @@ def _ground_levels(point_heights: np.ndarray, groups: list[list[int]], leg: floa
         shared = ground[group].min(axis=0)
         ground[group] = np.where(ground[group] - shared > GROUND_SPREAD * leg, shared, ground[group])
     return ground
+
+
+def ground_levels(clip: Clip, feet: Sequence[Foot], up: str = "y") -> np.ndarray:
+    """(feet, 2) the ground level along ``up`` of each foot's ankle and toe point over the
+    clip, as the contacts take it (see `detect_contacts`)."""
+    feet = tuple(feet)
+    if clip.frame_count == 0 or not feet:
+        raise PcaBlendError(f"clip {clip.name!r} has no frames or no feet to find the floor of")
+    leg = _mean_leg(clip.skeleton, feet)
+    point_heights = heights(_feet_points(clip, feet), up)
+    return _ground_levels(point_heights, _level_groups(clip.skeleton, feet, leg, up), leg)
 
 
 def detect_contacts(clip: Clip, feet: Sequence[Foot] | None = None, up: str = "y") -> np.ndarray:
