@@ -24,6 +24,7 @@ from .core.cleanup.steps import DEFAULT_CLAMP_DEG, CleanupSettings
 from .core.method.blend import DEFAULT_RECIPE, DEFAULT_SIGMA, analyze_pair, choose_n_components, finish_blend
 from .core.method.pair import DEFAULT_ALIGN, DEFAULT_BASE, check_request, prepare_pair
 from .core.method.spaces import DEFAULT_SPACE, SPACES
+from .core.motion.axes import UP_AXES
 from .core.errors import PcaBlendError
 from .core.progress import StderrProgress
 from .core.method.recipes import PRESETS, parse_recipe
@@ -62,6 +63,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--space", choices=SPACES, default=DEFAULT_SPACE,
                         help="the coordinates the PCA sees: each joint's tangent space at its mean rotation "
                              f"(tangent), or the Euler channels as the paper does (euler; default {DEFAULT_SPACE})")
+    parser.add_argument("--up", choices=UP_AXES,
+                        help="the skeleton's up axis (default: found from its shape; BVH files are Y-up, "
+                             "Blender's BVH exporter writes Z-up)")
+    parser.add_argument("--feet", metavar="NAME,NAME[,...]",
+                        help="the ankle joints of the feet, e.g. LeftFoot,RightFoot (default: found from the "
+                             "skeleton's shape, any number of feet)")
     parser.add_argument("--no-align-facing", dest="align_facing", action="store_false",
                         help="blend the root's heading too, as the paper does (default: the result takes the "
                              "base clip's heading)")
@@ -105,6 +112,8 @@ def _check_request(args) -> None:
         raise PcaBlendError(f"--clamp must be a finite 0 degrees or more, got {args.clamp:g}")
     parse_recipe(args.recipe)
     check_request(args.base, args.align, args.space, args.frames)
+    if args.feet is not None and not all(name.strip() for name in args.feet.split(",")):
+        raise PcaBlendError(f"--feet needs ankle joint names separated by commas, got {args.feet!r}")
     outputs = [p for p in (args.output, args.report, args.save_blend, args.preview) if p is not None]
     if any(not p.strip() for p in outputs):
         raise PcaBlendError("an output path is empty")
@@ -150,6 +159,12 @@ def run(args, progress=None) -> dict:
     from .core.motion.skeletons import check_same_layout
 
     check_same_layout(clip_a, clip_b)
+    if args.feet is not None:
+        from .core.gait.feet import find_feet
+        from .core.motion.axes import find_up_axis
+
+        base_skeleton = (clip_a if args.base == "a" else clip_b).skeleton
+        find_feet(base_skeleton, args.up or find_up_axis(base_skeleton), [n.strip() for n in args.feet.split(",")])
     K = clip_a.skeleton.rotation_columns().size
     if args.n_components is not None and args.n_components > K:
         raise PcaBlendError(f"--n must be between 0 and K={K}, got {args.n_components}")
@@ -171,8 +186,9 @@ def run(args, progress=None) -> dict:
     done("extract")
 
     stage("analyze", 0.5)
+    feet = None if args.feet is None else tuple(name.strip() for name in args.feet.split(","))
     pair = prepare_pair(source_a, source_b, base=args.base, frame_count=args.frames, align=args.align,
-                        align_facing=args.align_facing, space=args.space)
+                        align_facing=args.align_facing, space=args.space, up=args.up, feet=feet)
     analysis = analyze_pair(pair)
     n = choose_n_components(analysis, args.n_components, args.sigma)
     done("analyze")

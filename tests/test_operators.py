@@ -249,8 +249,8 @@ def test_panel_shows_k_sigma_and_the_recipe_formula(imported, bpy_module):
                for t in texts)
     assert "A.rest - mean + B.top" in texts or "A.rest + B.top - mean" in texts
     operators = [args[0] for name, args, _ in _draw_panel(bpy_module) if name == "operator"]
-    assert operators == ["pca_blend.import_pair", "pca_blend.analyze", "pca_blend.bake", "pca_blend.compare",
-                         "pca_blend.export_bvh"]
+    assert operators == ["pca_blend.import_pair", "pca_blend.add_foot", "pca_blend.analyze", "pca_blend.bake",
+                         "pca_blend.compare", "pca_blend.export_bvh"]
 
 
 def test_panel_draws_the_sigma_curve_as_bars_with_n_marked(imported, bpy_module):

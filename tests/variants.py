@@ -62,15 +62,17 @@ def with_joint_frame(clip: Clip, name: str, frame: np.ndarray) -> Clip:
     return clip.with_motion(motion, skeleton=Skeleton(tuple(joints)))
 
 
-def turned(clip: Clip, degrees: float, up: str = "y") -> Clip:
-    """The clip turned about the vertical through the origin: root orientation and root path."""
+def turned(clip: Clip, degrees: float, up: str = "y", joint: str | None = None) -> Clip:
+    """The clip turned about the vertical through the origin: the orientation and path of its
+    top joint, or of ``joint`` (a walking joint below a still top joint)."""
     skeleton = clip.skeleton
-    columns, order, rotations = _rotations(clip, 0)
+    index = 0 if joint is None else skeleton.joint_index(joint)
+    columns, order, rotations = _rotations(clip, index)
     turn = heading_matrices(np.full(clip.frame_count, np.radians(degrees)), up)
     motion = clip.motion.copy()
     motion[:, columns] = matrix_to_euler(turn @ rotations, order)
-    root = skeleton.joints[0]
-    position = {ch[0]: c for c, ch in zip(skeleton.channel_columns(0), root.channels) if ch.endswith("position")}
+    root = skeleton.joints[index]
+    position = {ch[0]: c for c, ch in zip(skeleton.channel_columns(index), root.channels) if ch.endswith("position")}
     if len(position) == 3:
         xyz = np.stack([motion[:, position[a]] for a in "XYZ"], axis=1)
         xyz = np.einsum("fij,fj->fi", turn, xyz)

@@ -16,7 +16,7 @@ from ..core.errors import PcaBlendError
 # The settings whose change re-bakes a live result.
 LIVE_PROPERTIES = (
     "n_components", "sigma_target", "pick_n_by_sigma", "recipe", "custom_recipe", "base", "frame_count",
-    "align", "align_facing", "space", "foot_lock", "use_smooth", "smooth_hz", "use_clamp", "clamp_deg",
+    "align", "align_facing", "space", "up", "foot_lock", "use_smooth", "smooth_hz", "use_clamp", "clamp_deg",
 )
 
 _OWNER = object()  # identifies this module's message bus subscriptions

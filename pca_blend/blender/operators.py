@@ -7,7 +7,7 @@ import os
 import traceback
 
 import bpy
-from bpy.props import BoolProperty, EnumProperty, StringProperty
+from bpy.props import BoolProperty, EnumProperty, IntProperty, StringProperty
 from bpy_extras.io_utils import ExportHelper
 
 from ..core.errors import PcaBlendError
@@ -272,5 +272,35 @@ def _armature_width(obj) -> float:
     return max(1.0, (max(xs) - min(xs)) if xs else 1.0)
 
 
+class PCABLEND_OT_add_foot(bpy.types.Operator):
+    """Name a foot yourself: pick its ankle bone (the feet are found from the skeleton's shape otherwise)"""
+
+    bl_idname = "pca_blend.add_foot"
+    bl_label = "Add Foot"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    def execute(self, context):
+        _settings(context).feet.add()
+        return {'FINISHED'}
+
+
+class PCABLEND_OT_remove_foot(bpy.types.Operator):
+    """Forget this foot"""
+
+    bl_idname = "pca_blend.remove_foot"
+    bl_label = "Remove Foot"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    index: IntProperty(name="Index", min=0)
+
+    def execute(self, context):
+        feet = _settings(context).feet
+        if self.index >= len(feet):
+            self.report({'ERROR'}, f"there is no foot {self.index + 1}")
+            return {'CANCELLED'}
+        feet.remove(self.index)
+        return {'FINISHED'}
+
+
 classes = (PCABLEND_OT_import_pair, PCABLEND_OT_analyze, PCABLEND_OT_bake, PCABLEND_OT_export_bvh,
-           PCABLEND_OT_compare)
+           PCABLEND_OT_compare, PCABLEND_OT_add_foot, PCABLEND_OT_remove_foot)

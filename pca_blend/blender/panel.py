@@ -36,6 +36,8 @@ class PCABLEND_PT_main(bpy.types.Panel):
         box.prop(settings, "align")
         box.prop(settings, "align_facing")
         box.prop(settings, "space")
+        box.prop(settings, "up")
+        draw_feet(box, settings)
         box.prop(settings, "frame_count")
         box.operator("pca_blend.analyze", icon='SORTSIZE')
         box.prop(settings, "pick_n_by_sigma")
@@ -88,6 +90,23 @@ class PCABLEND_PT_main(bpy.types.Panel):
         row.operator("pca_blend.compare", icon='OVERLAY').mode = settings.compare_mode
         box.operator("pca_blend.export_bvh", icon='EXPORT')
 
+
+
+def draw_feet(layout, settings) -> None:
+    """The feet: pickers of the base armature's bones, or a note that they are found by shape."""
+    column = layout.column(align=True)
+    base = settings.source_a if settings.base == 'A' else settings.source_b
+    bones = base.data if base is not None and base.type == 'ARMATURE' else None
+    if not settings.feet:
+        column.label(text="Feet: found from the skeleton's shape")
+    for index, foot in enumerate(settings.feet):
+        row = column.row(align=True)
+        if bones is not None:
+            row.prop_search(foot, "name", bones, "bones", text=f"Foot {index + 1}")
+        else:
+            row.prop(foot, "name", text=f"Foot {index + 1}")
+        row.operator("pca_blend.remove_foot", text="", icon='X').index = index
+    column.operator("pca_blend.add_foot", icon='ADD')
 
 
 def draw_sigma_curve(layout, settings) -> None:

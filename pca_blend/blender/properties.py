@@ -28,6 +28,12 @@ SPACE_ITEMS = [
     ('euler', "Euler", "The Euler channels themselves, as the paper does (breaks down near gimbal lock)"),
 ]
 
+UP_ITEMS = [
+    ('AUTO', "Auto", "Found from the skeleton: Y-up as BVH files are, Z-up as Blender's BVH exporter writes"),
+    ('y', "Y", "The skeleton stands along its Y axis"),
+    ('z', "Z", "The skeleton stands along its Z axis"),
+]
+
 BASE_ITEMS = [
     ('A', "A", "The result keeps clip A's timeline, root path and hierarchy"),
     ('B', "B", "The result keeps clip B's timeline, root path and hierarchy (as in the paper)"),
@@ -43,6 +49,10 @@ BASE_ITEMS = [
 
 class PCABLEND_PG_eigenvalue(bpy.types.PropertyGroup):
     value: FloatProperty(name="Eigenvalue")
+
+
+class PCABLEND_PG_foot(bpy.types.PropertyGroup):
+    name: StringProperty(name="Ankle", description="The ankle bone of a foot (its leg is found up the chain)")
 
 
 class PCABLEND_PG_settings(bpy.types.PropertyGroup):
@@ -74,6 +84,10 @@ class PCABLEND_PG_settings(bpy.types.PropertyGroup):
                         description="How the frames of the two clips are paired for the analysis")
     space: EnumProperty(name="Rotation space", items=SPACE_ITEMS, default=DEFAULT_SPACE,
                         description="The coordinates the PCA sees")
+    up: EnumProperty(name="Up axis", items=UP_ITEMS, default='AUTO',
+                     description="Which way the skeleton stands (contacts, facing and the foot lock use it)")
+    feet: CollectionProperty(type=PCABLEND_PG_foot, name="Feet",
+                             description="The ankle bones of the feet; empty: found from the skeleton's shape")
     align_facing: BoolProperty(
         name="Align facing", default=True,
         description="Blend without each clip's heading and give the result the base clip's "
@@ -157,11 +171,23 @@ def recipe_text(settings: PCABLEND_PG_settings) -> str:
 
 def current_analysis_key(settings: PCABLEND_PG_settings) -> str:
     names = [o.name if o else "" for o in (settings.source_a, settings.source_b)]
+    feet = ",".join(foot.name for foot in settings.feet)
     return (f"{names[0]}|{names[1]}|{settings.base}|{settings.frame_count}|{settings.align}|{settings.align_facing}"
-            f"|{settings.space}")
+            f"|{settings.space}|{settings.up}|{feet}")
 
 
-classes = (PCABLEND_PG_eigenvalue, PCABLEND_PG_settings)
+def up_axis(settings: PCABLEND_PG_settings) -> str | None:
+    """The up axis the user chose, or None to find it from the skeleton."""
+    return None if settings.up == 'AUTO' else settings.up
+
+
+def feet_names(settings: PCABLEND_PG_settings) -> tuple[str, ...] | None:
+    """The ankle bones the user picked, or None to find the feet from the skeleton."""
+    names = tuple(foot.name.strip() for foot in settings.feet if foot.name.strip())
+    return names or None
+
+
+classes = (PCABLEND_PG_eigenvalue, PCABLEND_PG_foot, PCABLEND_PG_settings)
 
 
 def register() -> None:

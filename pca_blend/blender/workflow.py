@@ -15,7 +15,7 @@ def blend_settings(settings) -> BlendSettings:
     return BlendSettings(
         recipe=properties.recipe_text(settings), base=settings.base.lower(),
         frame_count=settings.frame_count or None, align=settings.align, align_facing=settings.align_facing,
-        space=settings.space,
+        space=settings.space, up=properties.up_axis(settings), feet=properties.feet_names(settings),
         n_components=None if by_sigma else settings.n_components,
         sigma=settings.sigma_target if by_sigma else None,
         **properties.cleanup_settings(settings),
@@ -46,7 +46,8 @@ def analyze_scene(settings, progress=None):
     progress(0.5, "analyze")
     chosen = blend_settings(settings)
     pair = prepare_pair(clip_a, clip_b, base=chosen.base, frame_count=chosen.frame_count,
-                        align=chosen.align, align_facing=chosen.align_facing, space=chosen.space)
+                        align=chosen.align, align_facing=chosen.align_facing, space=chosen.space, up=chosen.up,
+                        feet=chosen.feet)
     analysis = analyze_pair(pair)
     store_analysis(settings, analysis)
     return pair, analysis

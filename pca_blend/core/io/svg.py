@@ -67,10 +67,19 @@ class _Figure:
     headings: np.ndarray  # (F,) root heading, radians (see facing.heading_angles)
 
 
-def _figure(clip: Clip) -> _Figure:
+# Points of a Z-up clip turned into Y-up axes (x, y, z) -> (x, z, -y): the picture's code
+# then reads heights along Y and the ground in the XZ plane for either up axis.
+_TO_Y_UP = {"y": np.eye(3), "z": np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])}
+
+
+def _figure(clip: Clip, root_name: str, up: str) -> _Figure:
+    """The clip's joints and End Sites in Y-up axes, its motion root's path and heading."""
     positions, orientations = joint_transforms(clip)
+    turn = _TO_Y_UP[up]
+    positions = positions @ turn.T
+    orientations = turn @ orientations
     joints = clip.skeleton.joints
-    root = next(i for i, joint in enumerate(joints) if joint.parent < 0)
+    root = clip.skeleton.joint_index(root_name)
     ends = [i for i, joint in enumerate(joints) if joint.end_site is not None]
     end_points = [
         positions[:, i] + np.einsum("fij,j->fi", orientations[:, i], np.asarray(joints[i].end_site, dtype=float))
@@ -172,9 +181,9 @@ def preview_svg(result: BlendResult, *, every: float | None = None, figures: int
     other_clip = pair.clip_b if pair.base == "a" else pair.clip_a
     frames = preview_frames(base_clip.frame_count, base_clip.frame_time, every, figures)
 
-    base = _figure(base_clip)
-    other = _figure(other_clip)
-    blended = _figure(result.clip)
+    base = _figure(base_clip, pair.motion_root, pair.up)
+    other = _figure(other_clip, pair.motion_root, pair.up)
+    blended = _figure(result.clip, pair.motion_root, pair.up)
     base_forward = travel_direction(base.root, base.headings)
     base_ground = ground_height(base.points)
     base_poses = side_view(base.points, base.root, base.headings, base_forward, base_ground)[frames]

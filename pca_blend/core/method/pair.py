@@ -174,6 +174,8 @@ def _gaits(clips: tuple[Clip, Clip], base: str, up: str, names, notes: list[str]
     """Each clip's feet and contacts, the feet found on the base's skeleton (or named by the
     user) and matched by ankle name in the other; (None, None) and why, when there are none."""
     base_clip = clips[0] if base == "a" else clips[1]
+    if names is not None:  # the user's feet: a name that fits no leg is an error, not a skip
+        find_feet(base_clip.skeleton, up, names)
     try:
         feet = find_feet(base_clip.skeleton, up, names)
         ankles = [base_clip.skeleton.joints[foot.ankle].name for foot in feet]

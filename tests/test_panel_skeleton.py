@@ -1,0 +1,100 @@
+"""The panel's rotation space, up axis and feet pickers, and what the operators report."""
+
+import types
+
+import pytest
+
+from pca_blend.core.io.bvh import read_bvh
+
+properties = pytest.importorskip("pca_blend.blender.properties")
+
+pytestmark = pytest.mark.blender
+
+
+@pytest.fixture
+def imported(scene, samples, bpy_module):
+    path_a, path_b = samples
+    assert bpy_module.ops.pca_blend.import_pair(filepath_a=str(path_a), filepath_b=str(path_b)) == {'FINISHED'}
+    return scene.pca_blend
+
+
+def _run(operator_class, context):
+    """An operator's execute with a stand-in self that records its reports."""
+    reports = []
+    stand_in = types.SimpleNamespace(report=lambda kinds, message: reports.append((set(kinds), message)))
+    result = operator_class.execute(stand_in, context)
+    return result, reports
+
+
+def test_the_rotation_space_reaches_the_bake(imported, bpy_module):
+    from pca_blend.blender import workflow
+
+    for space in ("euler", "tangent"):
+        imported.space = space
+        obj, result = workflow.bake_scene(bpy_module.context)
+        assert result.pair.space.name == space
+
+
+def test_the_up_axis_and_picked_feet_reach_the_analysis(imported, bpy_module):
+    from pca_blend.blender import workflow
+
+    imported.up = 'y'
+    for name in ("LeftFoot", "RightFoot"):
+        bpy_module.ops.pca_blend.add_foot()
+        imported.feet[-1].name = name
+    pair, _ = workflow.analyze_scene(imported)
+    gait = pair.base_gait
+    names = [pair.base_clip.skeleton.joints[foot.ankle].name for foot in gait.feet]
+    assert pair.up == "y" and names == ["LeftFoot", "RightFoot"]
+    bpy_module.ops.pca_blend.remove_foot(index=0)
+    assert [foot.name for foot in imported.feet] == ["RightFoot"]
+
+
+def test_a_picked_bone_that_does_not_exist_is_reported_and_bakes_nothing(imported, bpy_module):
+    bpy_module.ops.pca_blend.add_foot()
+    imported.feet[0].name = "LeftHeel"
+    before = sorted(o.name for o in bpy_module.data.objects)
+    with pytest.raises(RuntimeError, match="LeftHeel"):
+        bpy_module.ops.pca_blend.bake()
+    assert sorted(o.name for o in bpy_module.data.objects) == before
+
+
+def test_euler_warnings_and_skipped_stages_reach_the_operators_report(scene, samples, bpy_module, tmp_path):
+    from pca_blend.blender.operators import PCABLEND_OT_bake
+    from pca_blend.core.io.bvh import write_bvh
+    from variants import gimbal_frame, gimbal_walk
+
+    clips = [read_bvh(path) for path in samples]
+    frame = gimbal_frame(clips[0])
+    paths = []
+    for clip, name in zip(clips, ("gimbal_a.bvh", "gimbal_b.bvh")):
+        paths.append(tmp_path / name)
+        write_bvh(gimbal_walk(clip, frame), paths[-1])
+    bpy_module.ops.pca_blend.import_pair(filepath_a=str(paths[0]), filepath_b=str(paths[1]))
+    settings = scene.pca_blend
+    settings.space = "euler"
+    settings.foot_lock = True
+    result, reports = _run(PCABLEND_OT_bake, bpy_module.context)
+    assert result == {'FINISHED'}
+    warnings = [message for kinds, message in reports if 'WARNING' in kinds]
+    assert any("'Spine'" in message and "--space tangent" in message for message in warnings), reports
+
+
+def test_the_panel_offers_the_space_the_up_axis_and_feet_pickers(imported, bpy_module):
+    from pca_blend.blender.panel import PCABLEND_PT_main
+
+    bpy_module.ops.pca_blend.add_foot()
+    log = []
+
+    class Layout:
+        def __getattr__(self, name):
+            def record(*args, **kwargs):
+                log.append((name, args, kwargs))
+                return Layout()
+            return record
+
+    PCABLEND_PT_main.draw(types.SimpleNamespace(layout=Layout()), bpy_module.context)
+    props = [args[1] for name, args, _ in log if name == "prop" and len(args) > 1]
+    assert "space" in props and "up" in props
+    searches = [args for name, args, _ in log if name == "prop_search"]
+    assert searches and searches[0][1] == "name" and searches[0][3] == "bones"
