@@ -185,12 +185,14 @@ class Hinges:
         return max(self.bends, key=lambda bend: bend.excess_deg, default=None)
 
 
-def hinge_excess(result: np.ndarray, a: np.ndarray, b: np.ndarray, joint_names: list[str]) -> Hinges:
+def hinge_excess(result: np.ndarray, a: np.ndarray, b: np.ndarray, joint_names: list[str],
+                 axes: list[HingeAxis] | None = None) -> Hinges:
     """Per hinge joint (see `HingeAxis.is_hinge`), how far the result (F, J, 3, 3) bends beyond
-    the [min, max] bend of both inputs about their main axis, degrees (0 inside the range)."""
+    the [min, max] bend of both inputs about their main axis, degrees (0 inside the range).
+    ``axes``, `hinge_axes` of the same inputs, saves finding them again."""
     result = _check_rotations(result, "result", len(joint_names))
     bends = []
-    for j, hinge in enumerate(hinge_axes(a, b, joint_names)):
+    for j, hinge in enumerate(hinge_axes(a, b, joint_names) if axes is None else axes):
         if not hinge.is_hinge:
             continue
         bend = hinge.bend_deg(result[:, j])

@@ -9,7 +9,7 @@ from ..gait.contacts import foot_skate
 from ..motion.clip import Clip
 from ..rotations.so3 import geodesic_angle
 from .blend import BlendResult
-from .checks import find_pops, hinge_excess, largest_channel_share
+from .checks import find_pops, hinge_axes, hinge_excess, largest_channel_share
 from .pair import analysed_poses
 from .spaces import Poses
 
@@ -45,12 +45,10 @@ def _pops(poses: Poses, a_on_base: Poses, b_on_base: Poses, pair) -> dict:
     return pops.to_dict()
 
 
-def _hinges(poses: Poses, pair) -> dict:
+def _hinges(poses: Poses, pair, inputs, axes) -> dict:
     """How far the result bends each hinge joint (knees, elbows: joints whose inputs turn
     mainly about one axis) beyond the range both inputs span, over all their frames."""
-    space = pair.space
-    hinges = hinge_excess(poses.rotations, space.decode(pair.a_all).rotations, space.decode(pair.b_all).rotations,
-                          list(pair.layout.joints))
+    hinges = hinge_excess(poses.rotations, *inputs, list(pair.layout.joints), axes)
     worst = hinges.worst
     return {
         "joints": hinges.joints,
@@ -68,6 +66,8 @@ def blend_figures(result: BlendResult) -> dict:
     a_on_base, b_on_base = space.decode(pair.a_on_base), space.decode(pair.b_on_base)
     raw_poses = space.decode(result.rows)
     final_poses = raw_poses if result.clip is result.raw_clip else analysed_poses(pair, result.clip)
+    inputs = (space.decode(pair.a_all).rotations, space.decode(pair.b_all).rotations)  # every frame of A and B
+    axes = hinge_axes(*inputs, list(pair.layout.joints))
     figures = {
         **_distances(final_poses, a_on_base, b_on_base),
         "geodesic_a_to_b_deg": mean_geodesic_deg(a_on_base, b_on_base),
@@ -77,8 +77,8 @@ def blend_figures(result: BlendResult) -> dict:
         "raw": _distances(raw_poses, a_on_base, b_on_base),
         "pops": _pops(final_poses, a_on_base, b_on_base, pair),
         "raw_pops": _pops(raw_poses, a_on_base, b_on_base, pair),
-        "hinges": _hinges(final_poses, pair),
-        "raw_hinges": _hinges(raw_poses, pair),
+        "hinges": _hinges(final_poses, pair, inputs, axes),
+        "raw_hinges": _hinges(raw_poses, pair, inputs, axes),
         "largest_channel": dict(zip(("label", "share"), largest_channel_share(
             np.concatenate([pair.fit_a, pair.fit_b]), list(space.coordinate_labels())))),
     }
