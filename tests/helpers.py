@@ -34,3 +34,23 @@ def max_rotation_difference_deg(clip_x, clip_y) -> float:
         ry = euler_to_matrix(clip_y.motion[:, columns], joint.rotation_order)
         worst = max(worst, float(np.degrees(geodesic_angle(rx, ry)).max()))
     return worst
+
+
+def joint_positions(clip):
+    """(F, J, 3) global position of every joint, joints in skeleton order."""
+    from pca_blend.core.motion.kinematics import joint_transforms
+
+    return joint_transforms(clip)[0]
+
+
+def end_site_positions(clip):
+    """Global End Site positions (F, 3), keyed by the index of the joint that carries each."""
+    from pca_blend.core.motion.kinematics import joint_transforms
+
+    positions, orientations = joint_transforms(clip)
+    return {
+        index: positions[:, index]
+        + np.einsum("fij,j->fi", orientations[:, index], np.asarray(joint.end_site, dtype=float))
+        for index, joint in enumerate(clip.skeleton.joints)
+        if joint.end_site is not None
+    }

@@ -103,28 +103,14 @@ def test_euler_from_blender_matches_mathutils(mathutils, mode):
 
 @pytest.mark.blender
 @pytest.mark.parametrize("mode", ORDERS)
-def test_euler_to_blender_gives_mathutils_to_euler_or_its_twin(mathutils, mode):
+def test_blender_values_of_file_angles_rebuild_the_matrix_in_mathutils(mathutils, mode):
     order = angles.blender_mode_to_file_order(mode)
-    position_of_axis = ["XYZ".index(axis) for axis in order]
-    for matrix in random_rotations(20, seed=4):
-        ours = angles.euler_to_blender(matrix, mode)
-        theirs = np.array(mathutils.Matrix(matrix.tolist()).to_euler(mode))
-        theirs_file = theirs[position_of_axis]
-        twin_xyz = np.empty(3)
-        twin_xyz[position_of_axis] = twin(theirs_file)
-        assert np.allclose(ours, theirs, atol=1e-5) or np.allclose(ours, twin_xyz, atol=1e-5)
-
-
-@pytest.mark.blender
-@pytest.mark.parametrize("mode", ORDERS)
-def test_euler_to_blender_values_rebuild_the_matrix_in_mathutils(mathutils, mode):
     for matrix in random_rotations(20, seed=5):
-        values = angles.euler_to_blender(matrix, mode)
+        values = angles.blender_values(angles.matrix_to_euler(matrix, order), mode)
         assert np.allclose(np.array(mathutils.Euler(values, mode).to_matrix()), matrix, atol=1e-6)
 
 
-def test_blender_mode_is_the_file_order_reversed():
-    assert angles.file_order_to_blender_mode("ZXY") == "YXZ"
+def test_the_blender_mode_of_a_file_order_is_its_reverse():
     assert angles.blender_mode_to_file_order("YXZ") == "ZXY"
 
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from pca_blend.core.io.atomic import atomic_output, check_writable, replace_atomic, write_text_atomic
+from pca_blend.core.io.atomic import check_writable, replace_atomic, staged_outputs, write_text_atomic
 from pca_blend.core.errors import PcaBlendError
 
 
@@ -99,42 +99,36 @@ def test_replace_atomic_failure_removes_the_temp_file(tmp_path, monkeypatch):
     assert not temp.exists()
 
 
-def test_atomic_output_yields_a_fresh_hidden_path_in_the_same_folder(tmp_path):
-    path = tmp_path / "scene.blend"
-    with atomic_output(path, suffix=".blend") as temp:
-        temp = Path(temp)
-        assert temp.parent == tmp_path
-        assert temp.name.startswith(".") and temp.name.endswith(".blend")
-        assert not temp.exists()  # so a writer such as Blender makes no backup of it
-        temp.write_text("saved")
-    assert path.read_text() == "saved"
-    assert list(tmp_path.iterdir()) == [path]
+def test_staged_outputs_replace_their_targets_together_and_leave_no_temporary_file(tmp_path):
+    report, scene = tmp_path / "report.json", tmp_path / "scene.blend"
+    report.write_text("old")
+    with staged_outputs() as staged:
+        staged.write_text(report, "new")
+        fresh = Path(staged.fresh_path(scene))
+        assert fresh.parent == tmp_path and fresh.name.startswith(".") and fresh.name.endswith(".blend")
+        assert not fresh.exists()  # so a writer such as Blender makes no backup of it
+        fresh.write_text("saved")
+        assert report.read_text() == "old"  # nothing replaced before the block ends
+    assert report.read_text() == "new" and scene.read_text() == "saved"
+    assert sorted(tmp_path.iterdir()) == [report, scene]
 
 
-def test_atomic_output_on_exception_removes_the_temp_and_keeps_the_target(tmp_path):
-    path = tmp_path / "report.txt"
-    path.write_text("old")
+def test_a_failure_inside_the_block_keeps_every_target_and_removes_every_temporary_file(tmp_path):
+    report = tmp_path / "report.json"
+    report.write_text("old")
     with pytest.raises(RuntimeError):
-        with atomic_output(path, force=True) as temp:
-            Path(temp).write_text("half")
+        with staged_outputs() as staged:
+            staged.write_text(report, "new")
+            Path(staged.fresh_path(tmp_path / "scene.blend")).write_text("half")
             raise RuntimeError("writer failed")
-    assert path.read_text() == "old"
-    assert list(tmp_path.iterdir()) == [path]
+    assert report.read_text() == "old"
+    assert list(tmp_path.iterdir()) == [report]
 
 
-def test_atomic_output_refuses_an_existing_file_before_yielding(tmp_path):
-    path = tmp_path / "report.txt"
-    path.write_text("old")
-    with pytest.raises(PcaBlendError, match="force"):
-        with atomic_output(path):
-            pytest.fail("must not yield")
-    assert path.read_text() == "old"
-
-
-def test_atomic_output_with_nothing_written_is_an_error(tmp_path):
-    path = tmp_path / "report.txt"
+def test_an_output_its_writer_never_wrote_is_an_error_and_nothing_is_replaced(tmp_path):
+    report = tmp_path / "report.json"
     with pytest.raises(PcaBlendError, match="nothing was written"):
-        with atomic_output(path):
-            pass
+        with staged_outputs() as staged:
+            staged.write_text(report, "new")
+            staged.fresh_path(tmp_path / "scene.blend")
     assert list(tmp_path.iterdir()) == []
-

@@ -10,7 +10,7 @@ from pca_blend.core.errors import PcaBlendError
 from pca_blend.core.io.bvh import read_bvh
 from pca_blend.core.method.blend import BlendSettings, blend_clips
 from pca_blend.core.method.figures import blend_figures
-from pca_blend.core.motion.kinematics import joint_positions
+from helpers import joint_positions
 from pca_blend.core.rotations.euler import axis_rotation, euler_to_matrix, matrix_to_euler
 from skeleton_shapes import TO_Z_UP, quadruped_walk, with_still_top, z_up_clip
 from variants import turned

@@ -20,7 +20,7 @@ from pca_blend.core.gait.contacts import (
     side_and_part,
 )
 from pca_blend.core.errors import PcaBlendError
-from pca_blend.core.motion.kinematics import end_site_positions, joint_positions
+from helpers import end_site_positions, joint_positions
 from skeleton_shapes import quadruped_walk, with_still_top, z_up_clip
 
 FRAMES_PER_CYCLE = 60  # sample_bvh/README.md

@@ -16,7 +16,7 @@ from pca_blend.core.motion.clip import Clip, Joint, Skeleton
 from pca_blend.core.errors import PcaBlendError
 from pca_blend.core.rotations.continuity import make_continuous, twin_triples
 from pca_blend.core.rotations.so3 import geodesic_angle, twist_angle
-from pca_blend.core.motion.kinematics import joint_positions
+from helpers import joint_positions
 
 ROOT_CHANNELS = ("Xposition", "Yposition", "Zposition", "Zrotation", "Yrotation", "Xrotation")
 ROOT_ROTATION = slice(3, 6)  # the root's rotation columns in the motion, order ZYX

@@ -6,7 +6,8 @@ import pytest
 from pca_blend.core.rotations.euler import euler_to_matrix
 from pca_blend.core.io.bvh import read_bvh
 from pca_blend.core.motion.clip import Clip, Joint, Skeleton
-from pca_blend.core.motion.kinematics import end_site_positions, joint_positions, joint_transforms
+from pca_blend.core.motion.kinematics import joint_transforms
+from helpers import end_site_positions, joint_positions
 
 ROOT_CHANNELS = ("Xposition", "Yposition", "Zposition", "Zrotation", "Xrotation", "Yrotation")
 ROTATIONS = ("Zrotation", "Xrotation", "Yrotation")

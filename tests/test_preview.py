@@ -15,7 +15,7 @@ from pca_blend.core.io.bvh import read_bvh
 from pca_blend.core.errors import PcaBlendError
 from pca_blend.core.io.svg import (
     COLOR_A, COLOR_B, COLOR_RESULT, FIGURES_PER_ROW, MAX_FIGURES, preview_frames, preview_svg, side_view,
-    sigma_range, travel_direction, write_preview,
+    sigma_range, travel_direction,
 )
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -98,10 +98,10 @@ def test_preview_is_the_same_text_every_time(walks, result):
 def test_docs_preview_is_the_samples_preview_with_default_settings(result):
     assert DOCS_PREVIEW.is_file(), f"{DOCS_PREVIEW} is missing"
     assert DOCS_PREVIEW.read_text(encoding="utf-8") == preview_svg(result), (
-        "docs/preview.svg is out of date; write it again with: python -c \"from pca_blend.core.io.bvh import "
-        "read_bvh; from pca_blend.core.method.blend import blend_clips; from pca_blend.core.io.svg import "
-        "write_preview; write_preview(blend_clips(read_bvh('sample_bvh/walk_a.bvh'), "
-        "read_bvh('sample_bvh/walk_b.bvh')), 'docs/preview.svg', force=True)\""
+        "docs/preview.svg is out of date; write it again with: python -c \"from pathlib import Path; "
+        "from pca_blend.core.io.bvh import read_bvh; from pca_blend.core.method.blend import blend_clips; "
+        "from pca_blend.core.io.svg import preview_svg; Path('docs/preview.svg').write_text(preview_svg("
+        "blend_clips(read_bvh('sample_bvh/walk_a.bvh'), read_bvh('sample_bvh/walk_b.bvh'))))\""
     )
 
 
@@ -297,44 +297,6 @@ def test_real_pair_previews_are_well_formed_with_figures_inside_their_slots(moca
     root = _svg(blend_clips(clip_a, clip_b, BlendSettings(recipe=recipe)))
     assert len(_figures(root)) == 8
     _check_inside_slots(root)
-
-
-# Writing the file
-
-def test_write_preview_writes_the_preview_text(tmp_path, result):
-    path = tmp_path / "preview.svg"
-    write_preview(result, path)
-    assert path.read_text(encoding="utf-8") == preview_svg(result)
-    assert os.listdir(tmp_path) == ["preview.svg"]
-
-
-def test_write_preview_refuses_an_existing_file_without_force(tmp_path, result):
-    path = tmp_path / "preview.svg"
-    path.write_text("mine", encoding="utf-8")
-    with pytest.raises(PcaBlendError, match="exists"):
-        write_preview(result, path)
-    assert path.read_text(encoding="utf-8") == "mine"
-
-
-def test_write_preview_with_force_replaces_an_existing_file(tmp_path, result):
-    path = tmp_path / "preview.svg"
-    path.write_text("mine", encoding="utf-8")
-    write_preview(result, path, force=True)
-    assert path.read_text(encoding="utf-8") == preview_svg(result)
-
-
-def test_a_failed_write_leaves_the_existing_file_and_no_temporary_file(tmp_path, result, monkeypatch):
-    path = tmp_path / "preview.svg"
-    path.write_text("mine", encoding="utf-8")
-
-    def refuse(*args, **kwargs):
-        raise OSError(28, "No space left on device")
-
-    monkeypatch.setattr(os, "replace", refuse)
-    with pytest.raises(PcaBlendError, match="No space left"):
-        write_preview(result, path, force=True)
-    assert path.read_text(encoding="utf-8") == "mine"
-    assert os.listdir(tmp_path) == ["preview.svg"]
 
 
 def test_travel_direction_is_the_root_path_seen_from_the_clip_heading():

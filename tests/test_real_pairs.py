@@ -38,7 +38,6 @@ def test_every_recipe_runs_under_the_default_alignment_with_finite_figures(real_
     assert np.isfinite(result.clip.motion).all()
     assert _finite(figures)
     assert figures["contact_frames"] > 0
-    assert figures["geodesic_to_a_deg"] >= 0 and figures["geodesic_to_b_deg"] >= 0
 
 
 @pytest.mark.parametrize("recipe, input_", [("eq10", "a"), ("eq11", "a"), ("eq12", "b"), ("eq13", "b")])

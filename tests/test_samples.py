@@ -6,7 +6,7 @@ import pytest
 
 from conftest import SAMPLE_DIR
 from pca_blend.core.io.bvh import read_bvh
-from pca_blend.core.motion.kinematics import end_site_positions, joint_positions
+from helpers import end_site_positions, joint_positions
 
 FRAMES_PER_CYCLE = 60
 NAMES = ("walk_a", "walk_b")

@@ -5,7 +5,7 @@ import pytest
 
 from pca_blend.core.motion.clip import Clip, Joint, Skeleton
 from pca_blend.core.errors import PcaBlendError
-from pca_blend.core.motion.timing import resample, resample_clip, resampled_frame_time
+from pca_blend.core.motion.timing import resample
 
 
 def make_clip(frame_count: int, frame_time: float = 1 / 120) -> Clip:
@@ -82,30 +82,3 @@ def test_resample_of_no_frames_is_an_error():
         resample(np.zeros((0, 2)), 10)
 
 
-def test_resample_clip_keeps_the_span_from_first_to_last_frame():
-    clip = make_clip(121, frame_time=1 / 120)
-    result = resample_clip(clip, 61)
-    assert result.frame_count == 61
-    assert (result.frame_count - 1) * result.frame_time == pytest.approx(
-        (clip.frame_count - 1) * clip.frame_time, rel=1e-12
-    )
-
-
-def test_resample_clip_resamples_every_channel_and_keeps_the_skeleton():
-    clip = make_clip(30)
-    result = resample_clip(clip, 45)
-    assert result.skeleton == clip.skeleton
-    assert result.name == clip.name
-    assert np.array_equal(result.motion, resample(clip.motion, 45))
-
-
-def test_resample_clip_to_one_frame_keeps_the_frame_time():
-    clip = make_clip(30)
-    assert resampled_frame_time(clip, 1) == clip.frame_time
-    assert resample_clip(clip, 1).frame_time == clip.frame_time
-
-
-def test_resample_clip_of_an_empty_clip_names_the_clip():
-    clip = make_clip(0)
-    with pytest.raises(PcaBlendError, match="walk"):
-        resample_clip(clip, 10)

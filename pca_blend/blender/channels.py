@@ -18,7 +18,7 @@ import numpy as np
 from bpy_extras.io_utils import axis_conversion
 
 from ..core.rotations.continuity import make_continuous
-from ..core.rotations.euler import euler_to_matrix, matrix_to_euler, unwrap
+from ..core.rotations.euler import blender_values, euler_from_blender, euler_to_matrix, matrix_to_euler, unwrap
 from ..core.motion.clip import Clip, Skeleton, skeleton_from_dict, skeleton_to_dict
 from ..core.errors import PcaBlendError
 from . import compat
@@ -158,21 +158,7 @@ def _pose_rotation_matrices(obj, pose_bone, values) -> np.ndarray:
             "PCA Blend reads Euler rotations as Blender's BVH importer (rotate mode Native) keys them"
         )
     xyz = values("rotation_euler", pose_bone.rotation_euler)
-    return euler_to_matrix(_blender_to_ordered(xyz, mode), mode[::-1])
-
-
-def _blender_to_ordered(xyz: np.ndarray, mode: str) -> np.ndarray:
-    """Blender's (x, y, z) Euler values to angles in the order of the matrix product.
-
-    Blender names the order of application: mode 'XYZ' is R = Rz · Ry · Rx.
-    """
-    return xyz[..., [_AXIS_INDEX[a] for a in mode[::-1]]]
-
-
-def _ordered_to_blender(angles: np.ndarray, mode: str) -> np.ndarray:
-    xyz = np.empty_like(angles)
-    xyz[..., [_AXIS_INDEX[a] for a in mode[::-1]]] = angles
-    return xyz
+    return euler_from_blender(xyz, mode)
 
 
 class _CurveWriter:
@@ -218,7 +204,7 @@ def _pose_euler_values(obj: bpy.types.Object, clip: Clip, rests: np.ndarray) -> 
         group_rests = rests[indices]
         pose_rotations = np.swapaxes(group_rests, -1, -2) @ file_rotations @ group_rests
         ordered = make_continuous(matrix_to_euler(pose_rotations, mode[::-1]), mode[::-1])
-        xyz = _ordered_to_blender(ordered, mode)
+        xyz = blender_values(ordered, mode)
         for position, index in enumerate(indices):
             values[index] = xyz[:, position]
     return values

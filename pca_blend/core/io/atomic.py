@@ -112,30 +112,6 @@ def write_text_atomic(path: StrPath, text: str, *, force: bool = False) -> None:
     replace_atomic(temp_path, target)
 
 
-@contextlib.contextmanager
-def atomic_output(path: StrPath, *, force: bool = False, suffix: str = "") -> Iterator[str]:
-    """Yield a temporary path next to ``path`` for the caller to write; on success it
-    replaces ``path``, on an exception it is deleted and ``path`` is left as it was.
-
-    The yielded path does not exist yet (its name was reserved, then the empty file removed),
-    so a writer such as Blender's ``save_as_mainfile`` creates it fresh and makes no
-    ``.blend1`` backup of it. ``suffix`` ends the temporary name (e.g. ".blend").
-    """
-    check_writable(path, force=force)
-    target = Path(path)
-    fd, temp_path = _temp_name(target, suffix)
-    os.close(fd)
-    os.remove(temp_path)
-    try:
-        yield temp_path
-    except BaseException:
-        _remove_quietly(temp_path)
-        raise
-    if not os.path.exists(temp_path):
-        raise PcaBlendError(f"{path}: cannot write: nothing was written to the temporary file")
-    replace_atomic(temp_path, target)
-
-
 class StagedOutputs:
     """Temporary files beside several outputs, written one by one, that replace their targets
     together (see `staged_outputs`)."""

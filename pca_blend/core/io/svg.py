@@ -229,12 +229,6 @@ def _other_label(base: str) -> str:
     return "A" if base == "b" else "B"
 
 
-def write_preview(result: BlendResult, path: StrPath, *, force: bool = False,
-                  every: float | None = None, figures: int = 8) -> None:
-    """Write `preview_svg` of ``result`` to ``path`` atomically; an existing file only with ``force``."""
-    write_text_atomic(path, preview_svg(result, every=every, figures=figures), force=force)
-
-
 def _at_frames(poses: np.ndarray, positions: np.ndarray) -> np.ndarray:
     """(F, P, 2) poses at fractional frame positions, linearly."""
     # A looping clip's paired time may fall between its last frame and its first: go on round.

@@ -65,19 +65,3 @@ def joint_transforms(clip: Clip) -> tuple[np.ndarray, np.ndarray]:
             )
             orientations[:, index] = parent_orientation @ local
     return positions, orientations
-
-
-def joint_positions(clip: Clip) -> np.ndarray:
-    """(F, J, 3) global position of every joint, joints in skeleton order."""
-    return joint_transforms(clip)[0]
-
-
-def end_site_positions(clip: Clip) -> dict[int, np.ndarray]:
-    """Global End Site positions (F, 3), keyed by the index of the joint that carries each."""
-    positions, orientations = joint_transforms(clip)
-    return {
-        index: positions[:, index]
-        + np.einsum("fij,j->fi", orientations[:, index], np.asarray(joint.end_site, dtype=float))
-        for index, joint in enumerate(clip.skeleton.joints)
-        if joint.end_site is not None
-    }

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..motion.clip import Clip
 from ..errors import PcaBlendError
 
 
@@ -30,28 +29,3 @@ def resample(values: np.ndarray, frame_count: int) -> np.ndarray:
     left = np.minimum(np.floor(times).astype(int), source_count - 2)
     weight = (times - left).reshape((frame_count,) + (1,) * (values.ndim - 1))
     return values[left] * (1.0 - weight) + values[left + 1] * weight
-
-
-def resampled_frame_time(clip: Clip, frame_count: int) -> float:
-    """Frame time that keeps the span from first to last frame: (n-1)*new = (F-1)*old.
-
-    With one frame on either side there is no span to keep, and the old frame time stays.
-    """
-    if frame_count > 1 and clip.frame_count > 1:
-        return clip.frame_time * (clip.frame_count - 1) / (frame_count - 1)
-    return clip.frame_time
-
-
-def resample_clip(clip: Clip, frame_count: int) -> Clip:
-    """``clip`` with every channel resampled to ``frame_count`` frames (see ``resample``).
-
-    Rotation channels are interpolated as plain numbers, so the caller unwraps them first
-    (``euler.unwrap`` or ``continuity.make_continuous``); otherwise a jump from +180 to -180
-    degrees is interpolated through 0. The frame time keeps the time from the first to the
-    last frame (``resampled_frame_time``), so the clip plays at the same speed.
-    """
-    if clip.frame_count == 0:
-        raise PcaBlendError(f"clip {clip.name!r} ({clip.source or 'no file'}) has no frames to resample")
-    return clip.with_motion(
-        resample(clip.motion, frame_count), frame_time=resampled_frame_time(clip, frame_count)
-    )

@@ -120,12 +120,6 @@ def blender_mode_to_file_order(mode: str) -> str:
     return mode.upper()[::-1]
 
 
-def file_order_to_blender_mode(order: str) -> str:
-    """The Blender Euler mode of a BVH channel order: 'ZXY' -> 'YXZ' (the reverse)."""
-    _axis_indices(order)
-    return order.upper()[::-1]
-
-
 def _file_to_axis_permutation(order: str) -> np.ndarray:
     """Indices that pick, for file positions 0..2, the axis value: values_xyz[..., perm]."""
     return np.array([AXES.index(axis) for axis in order.upper()])
@@ -141,16 +135,14 @@ def euler_from_blender(values_xyz: np.ndarray, mode: str) -> np.ndarray:
     return euler_to_matrix(values_xyz[..., _file_to_axis_permutation(order)], order)
 
 
-def euler_to_blender(matrices: np.ndarray, mode: str) -> np.ndarray:
-    """(..., 3) Blender ``rotation_euler`` values (indexed x, y, z) of (..., 3, 3) rotations.
-
-    The principal solution of matrix_to_euler (Blender's own ``to_euler`` may return the
-    equivalent other triple when its absolute values sum smaller).
-    """
+def blender_values(angles: np.ndarray, mode: str) -> np.ndarray:
+    """(..., 3) Blender ``rotation_euler`` values (indexed x, y, z) of (..., 3) Euler angles in
+    file order for the Blender Euler ``mode`` (the inverse of the indexing in
+    `euler_from_blender`)."""
+    angles = np.asarray(angles, dtype=float)
     order = blender_mode_to_file_order(mode)
-    file_angles = matrix_to_euler(matrices, order)
-    values_xyz = np.empty_like(file_angles)
-    values_xyz[..., _file_to_axis_permutation(order)] = file_angles
+    values_xyz = np.empty_like(angles)
+    values_xyz[..., _file_to_axis_permutation(order)] = angles
     return values_xyz
 
 
