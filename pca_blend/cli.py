@@ -131,7 +131,6 @@ def run(args, progress=None) -> dict:
     import bpy  # the batch command drives Blender itself
 
     from .blender import pipeline
-    from .core.io.bvh import write_bvh
 
     progress = progress or StderrProgress()
     timings: dict[str, float] = {}

@@ -3,7 +3,6 @@
 import numpy as np
 import pytest
 
-from conftest import mocap_dir
 from pca_blend.core.align.modes import ALIGN_MODES
 from pca_blend.core.method.blend import BlendSettings, blend_clips, prepare_pair
 from pca_blend.core.io.bvh import read_bvh

@@ -298,7 +298,6 @@ def _bake_for_comparison(imported, bpy_module):
 
 
 def test_compare_overlays_the_three_armatures_in_their_own_bone_colours(imported, bpy_module):
-    from pca_blend.blender import compat
 
     a, b, result = _bake_for_comparison(imported, bpy_module)
     keys = [fcurve_keys(o) for o in (a, b)]
@@ -348,7 +347,7 @@ def test_live_rebakes_the_result_in_place_when_a_setting_changes(imported, bpy_m
 
 
 def test_live_off_leaves_the_result_alone(imported, bpy_module):
-    from pca_blend.blender import compat, live
+    from pca_blend.blender import live
 
     _, _, result = _bake_for_comparison(imported, bpy_module)
     keys = fcurve_keys(result)

@@ -98,3 +98,20 @@ def test_the_panel_offers_the_space_the_up_axis_and_feet_pickers(imported, bpy_m
     assert "space" in props and "up" in props
     searches = [args for name, args, _ in log if name == "prop_search"]
     assert searches and searches[0][1] == "name" and searches[0][3] == "bones"
+
+
+def test_a_stage_that_cannot_run_is_said_in_the_operators_report(scene, bpy_module, tmp_path):
+    from pca_blend.blender.operators import PCABLEND_OT_bake
+    from pca_blend.core.io.bvh import write_bvh
+    from test_blend import walk  # four joints, no legs: no feet, so no gait cycles and no foot lock
+
+    paths = []
+    for seed, name in ((1, "legless_a.bvh"), (2, "legless_b.bvh")):
+        paths.append(tmp_path / name)
+        write_bvh(walk(120, seed, name=name[:-4]), paths[-1])
+    bpy_module.ops.pca_blend.import_pair(filepath_a=str(paths[0]), filepath_b=str(paths[1]))
+    result, reports = _run(PCABLEND_OT_bake, bpy_module.context)
+    assert result == {'FINISHED'}
+    warnings = [message for kinds, message in reports if 'WARNING' in kinds]
+    assert any("foot lock" in message and "skipped" in message for message in warnings), reports
+    assert any("resampling" in message for message in warnings), reports

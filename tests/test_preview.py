@@ -1,7 +1,6 @@
 """The batch preview picture: the σ(k) curve with n marked and the stick figures, as plain SVG."""
 
 import math
-import os
 import xml.etree.ElementTree as ET
 from dataclasses import replace
 from pathlib import Path

@@ -10,7 +10,7 @@ from pca_blend.core.method.blend import BlendSettings, analyze_pair, blend_clips
 from pca_blend.core.method.figures import blend_figures
 from pca_blend.core.method.pair import prepare_pair
 from helpers import joint_positions
-from pca_blend.core.rotations.euler import axis_rotation, euler_to_matrix, matrix_to_euler
+from pca_blend.core.rotations.euler import axis_rotation, euler_to_matrix
 from pca_blend.core.rotations.so3 import geodesic_angle
 from variants import gimbal_frame, gimbal_walk, turned, with_joint_frame, with_orders
 

@@ -13,7 +13,6 @@ import os
 import sys
 from pathlib import Path
 
-import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
@@ -145,7 +144,7 @@ def main(argv: list[str]) -> int:
         return 2
     print("## Rotation spaces (raw blend: distances and the claim; pops raw and cleaned)\n")
     print("\n".join(space_table(folder)))
-    print(f"\n## Alignment modes (tangent space)\n")
+    print("\n## Alignment modes (tangent space)\n")
     print("\n".join(alignment_table(folder)))
     print(f"\n## Hinge joints (default alignment {DEFAULT_ALIGN})\n")
     print("\n".join(hinge_table(folder)))

@@ -23,7 +23,6 @@ import numpy as np
 
 from ..align.modes import sample_frames
 from ..rotations.euler import axis_rotation
-from ..io.atomic import StrPath, write_text_atomic
 from ..method.blend import BlendResult
 from ..motion.clip import Clip
 from ..errors import PcaBlendError
