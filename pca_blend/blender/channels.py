@@ -1,247 +1,295 @@
 """Armature actions to the core's channel arrays and back, in the BVH file's own convention.
 
-Blender's BVH importer keys each pose bone in bone space, ``rest⁻¹ · R_file · rest`` (with
-the Y-up to Z-up change folded into the rest matrices), and the root's location relative to
-its rest head. Those values depend on the bone rolls Blender chose, so two people's clips
-would not be comparable. Here the file's own local rotations are recovered,
-``R_file = G⁻¹ · M · R_pose · M⁻¹ · G``, and put back the same way when baking, all
-vectorised with numpy. Reading uses ``foreach_get``; writing ``keyframe_points.add`` and
-``foreach_set``.
+Blender keys each pose bone in bone space: Blender's BVH importer keys ``rest⁻¹ · R_file ·
+rest`` (with the Y-up to Z-up change folded into the rest matrices) and the root's location
+relative to its rest head, and any other rig is keyed relative to its own rest pose. Those
+values depend on the bone rolls, so two people's clips would not be comparable. Here each
+bone's rotation in the file's convention is recovered, ``R_file = G⁻¹ · M · R_pose · M⁻¹ · G``
+(M the bone's rest ``matrix_local``, G the importer's axis change), whatever the bone's
+rotation mode (Euler of any order, quaternion, axis-angle), and put back the same way when
+baking, each bone in its own mode. An action is read straight from its F-curves for the
+armature's slot, without assigning it and without evaluating the pose (so constraints and
+drivers do not count), at its own key times (`keytimes`). Writing uses
+``keyframe_points.add`` and ``foreach_set``.
 """
 
 from __future__ import annotations
 
-import json
+from dataclasses import dataclass
+from typing import Iterable
 
 import bpy
 import numpy as np
-from bpy_extras.io_utils import axis_conversion
 
+from ..core.errors import PcaBlendError
+from ..core.motion.clip import Clip, Skeleton
 from ..core.rotations.continuity import make_continuous
 from ..core.rotations.euler import blender_values, euler_from_blender, euler_to_matrix, matrix_to_euler, unwrap
-from ..core.motion.clip import Clip, Skeleton, skeleton_from_dict, skeleton_to_dict
-from ..core.errors import PcaBlendError
+from ..core.rotations.so3 import (axis_angles_to_rotations, continuous_quaternions, quaternions_to_rotations,
+                                  rotations_to_axis_angles, to_quaternions)
 from . import compat
-
-# Custom properties the add-on keeps on armatures it imports or bakes.
-SKELETON_PROPERTY = "pca_blend_skeleton"
-FRAME_TIME_PROPERTY = "pca_blend_frame_time"
-SOURCE_PROPERTY = "pca_blend_source"
+from .keytimes import key_times, sample_curve, sample_frames
+from .rigs import (FRAME_TIME_PROPERTY, SKELETON_PROPERTY, SOURCE_PROPERTY, armature_skeleton, file_axes,  # noqa: F401
+                   pose_path, rest_rotations, seconds_per_frame, store_skeleton, stored_skeleton)
 
 _AXIS_INDEX = {"X": 0, "Y": 1, "Z": 2}
 _LINEAR = bpy.types.Keyframe.bl_rna.properties["interpolation"].enum_items["LINEAR"].value
 
-
-def file_axes() -> np.ndarray:
-    """G: the importer's default axis change (BVH's -Z forward, Y up, to Blender's)."""
-    return np.array(axis_conversion(from_forward='-Z', from_up='Y').to_3x3(), dtype=float)
-
-
-def store_skeleton(obj: bpy.types.Object, clip: Clip) -> None:
-    """Remember the file's hierarchy and frame time on the armature, for extraction and export."""
-    obj[SKELETON_PROPERTY] = json.dumps(skeleton_to_dict(clip.skeleton))
-    obj[FRAME_TIME_PROPERTY] = float(clip.frame_time)
-    if clip.source:
-        obj[SOURCE_PROPERTY] = clip.source
+# Per rotation mode: the pose bone property keyed, and its rest value (Blender's defaults).
+ROTATION_PROPERTIES = {
+    "QUATERNION": ("rotation_quaternion", (1.0, 0.0, 0.0, 0.0)),
+    "AXIS_ANGLE": ("rotation_axis_angle", (0.0, 0.0, 1.0, 0.0)),  # (angle, x, y, z)
+}
+EULER_PROPERTY = ("rotation_euler", (0.0, 0.0, 0.0))
+_ROTATION_PATHS = ("rotation_euler", "rotation_quaternion", "rotation_axis_angle")
 
 
-def stored_skeleton(obj: bpy.types.Object) -> tuple[Skeleton, float]:
-    """The hierarchy and frame time kept on an armature imported or baked by pca_blend."""
-    text = obj.get(SKELETON_PROPERTY)
-    if not isinstance(text, str):
-        raise PcaBlendError(
-            f"armature '{obj.name}' was not imported by PCA Blend (no BVH layout stored on it); "
-            "import it with 'Import BVH Pair'"
-        )
-    try:
-        skeleton = skeleton_from_dict(json.loads(text))
-    except (ValueError, KeyError, TypeError) as error:
-        raise PcaBlendError(f"armature '{obj.name}': the stored BVH layout is damaged ({error})") from None
-    return skeleton, float(obj.get(FRAME_TIME_PROPERTY, 1.0 / 30.0))
+def rotation_property(mode: str) -> tuple[str, tuple[float, ...]]:
+    """The property a bone in `mode` is keyed on, and its rest value."""
+    return ROTATION_PROPERTIES.get(mode, EULER_PROPERTY)
 
 
-def _rest_rotations(obj: bpy.types.Object, skeleton: Skeleton) -> np.ndarray:
-    """(J, 3, 3) M0 = G⁻¹ · M per joint: the bone's rest orientation in the file's axes."""
-    bones = obj.data.bones
-    axes_inverse = file_axes().T
-    rests = np.empty((len(skeleton.joints), 3, 3))
-    for index, joint in enumerate(skeleton.joints):
-        bone = bones.get(joint.name)
-        if bone is None:
-            raise PcaBlendError(f"armature '{obj.name}' has no bone '{joint.name}'")
-        rests[index] = axes_inverse @ np.array(bone.matrix_local.to_3x3(), dtype=float)
-    # Blender keeps matrices in float32, so they are orthonormal only to about 1e-7. Near
-    # gimbal lock Euler decomposition amplifies that into hundredths of a degree: use the
-    # nearest true rotation (polar decomposition) instead.
-    u, _, vt = np.linalg.svd(rests)
-    return u @ vt
+def bone_rotations(mode: str, values: np.ndarray) -> np.ndarray:
+    """(F, 3, 3) rotations of a pose bone's keyed values in its rotation mode, as Blender
+    plays them (quaternions and axes normalised)."""
+    if mode == "QUATERNION":
+        return quaternions_to_rotations(values)
+    if mode == "AXIS_ANGLE":
+        return axis_angles_to_rotations(values)
+    return euler_from_blender(values, mode)
 
 
-def _pose_path(bone_name: str, prop: str) -> str:
-    return f'pose.bones["{bpy.utils.escape_identifier(bone_name)}"].{prop}'
+def bone_values(mode: str, rotations: np.ndarray) -> np.ndarray:
+    """(F, ..., n) a pose bone's values in its rotation mode for (F, ..., 3, 3) rotations,
+    continuous along time: quaternions sign-continuous, axis-angle with a continuous axis,
+    Euler angles on the triple and 2π branches nearest the frame before."""
+    if mode == "QUATERNION":
+        return continuous_quaternions(to_quaternions(rotations))
+    if mode == "AXIS_ANGLE":
+        return rotations_to_axis_angles(rotations)
+    order = mode[::-1]  # Blender names the order of application, the file the reverse
+    return blender_values(make_continuous(matrix_to_euler(rotations, order), order), mode)
 
 
-def _action_frames(curves: list[bpy.types.FCurve]) -> np.ndarray:
-    """The whole frames the action spans (keys are on whole frames after import or bake)."""
-    starts, ends = [], []
-    for curve in curves:
-        if len(curve.keyframe_points):
-            start, end = curve.range()
-            starts.append(start)
-            ends.append(end)
-    if not starts:
-        return np.zeros(0)
-    return np.arange(round(min(starts)), round(max(ends)) + 1, dtype=float)
+@dataclass(frozen=True)
+class ReadAction:
+    """One action read off an armature as a clip."""
+
+    clip: Clip
+    unanimated_joints: tuple[str, ...]  # joints the action keys neither rotation nor location of: at rest
+    frames: np.ndarray  # (F,) the action's frames sampled, one per clip frame
 
 
-def _sample(curve: bpy.types.FCurve, frames: np.ndarray) -> np.ndarray:
-    """Curve values at `frames`: straight from the keys when they sit on exactly those frames."""
-    count = len(curve.keyframe_points)
-    if count == len(frames):
-        co = np.empty(2 * count, dtype=np.float32)
-        curve.keyframe_points.foreach_get("co", co)
-        if np.array_equal(co[0::2], frames.astype(np.float32)):
-            return co[1::2].astype(float)
-    return np.array([curve.evaluate(frame) for frame in frames])
+def _curves_by_path(action: bpy.types.Action, slot) -> dict[tuple[str, int], bpy.types.FCurve]:
+    """The action's curves for the slot by (data path, index); muted curves do not play."""
+    return {(c.data_path, c.array_index): c for c in compat.action_fcurves(action, slot) if not c.mute}
 
 
-def read_clip(obj: bpy.types.Object, name: str | None = None) -> Clip:
-    """The armature's current action as a core clip, in the layout stored at import."""
-    skeleton, frame_time = stored_skeleton(obj)
-    curves = {(c.data_path, c.array_index): c for c in compat.fcurves_of(obj)}
-    frames = _action_frames(list(curves.values()))
-    if frames.size == 0:
-        raise PcaBlendError(f"armature '{obj.name}' has no keyed animation to read")
-    rests = _rest_rotations(obj, skeleton)
+def read_action(obj: bpy.types.Object, action: bpy.types.Action, slot=None, *,
+                skeleton: Skeleton | None = None, scene: bpy.types.Scene | None = None,
+                frame_step: float | None = None, name: str | None = None) -> ReadAction:
+    """The action as a clip of the armature, read from its F-curves (see the module note).
+
+    `slot` defaults to the action's slot for the armature (`compat.slot_for`); `skeleton` to
+    `rigs.armature_skeleton(obj, [action])`. Samples are the action's key times when evenly
+    spaced, else its range at its mean key spacing, or `frame_step` frames apart if given; the
+    clip's frame time is that spacing in seconds (`rigs.seconds_per_frame`). Bones the action
+    does not animate hold their rest (identity rotation, rest offset) and are listed.
+    """
+    scene = scene or bpy.context.scene
+    if slot is None and compat.is_slotted():
+        slot = compat.slot_for(obj, action)
+        if slot is None:
+            raise PcaBlendError(f"action '{action.name}' has no slot for armature '{obj.name}'")
+    skeleton = skeleton or armature_skeleton(obj, [action])
+    curves = _curves_by_path(action, slot)
+    times = key_times(list(curves.values()))
+    if times.size == 0:
+        raise PcaBlendError(f"action '{action.name}' has no keys for armature '{obj.name}'")
+    frames, step = sample_frames(times, frame_step)
+    rests = rest_rotations(obj, skeleton)
     motion = np.zeros((frames.size, skeleton.channel_count))
-    pose_bones = obj.pose.bones
+    unanimated = []
 
     for index, joint in enumerate(skeleton.joints):
-        pose_bone = pose_bones[joint.name]
-        columns = skeleton.channel_columns(index)
+        pose_bone = obj.pose.bones[joint.name]
+        keyed = False
 
-        def values(prop: str, current) -> np.ndarray:
-            out = np.empty((frames.size, 3))
-            for axis in range(3):
-                curve = curves.get((_pose_path(joint.name, prop), axis))
-                out[:, axis] = _sample(curve, frames) if curve is not None else current[axis]
+        def values(prop: str, rest: tuple[float, ...]) -> np.ndarray:
+            nonlocal keyed
+            out = np.empty((frames.size, len(rest)))
+            for axis, rest_value in enumerate(rest):
+                curve = curves.get((pose_path(joint.name, prop), axis))
+                keyed |= curve is not None
+                out[:, axis] = sample_curve(curve, frames) if curve is not None else rest_value
             return out
 
         order = joint.rotation_order
         if order:
             if len(order) != 3:
                 raise PcaBlendError(
-                    f"joint '{joint.name}' has {len(order)} rotation channels; Blender's BVH importer "
-                    "needs 0 or 3"
+                    f"joint '{joint.name}' has {len(order)} rotation channels; pca_blend reads bones "
+                    "with 0 or 3"
                 )
-            pose_rotations = _pose_rotation_matrices(obj, pose_bone, values)
+            mode = pose_bone.rotation_mode
+            prop, rest = rotation_property(mode)
+            bone_values_keyed = values(prop, rest)
+            if not keyed:
+                _check_mode_is_keyed(obj, action, curves, joint.name, mode)
             # R_file = M0 · R_pose · M0⁻¹ (M0 is a rotation, so its inverse is its transpose)
-            file_rotations = rests[index] @ pose_rotations @ rests[index].T
+            file_rotations = rests[index] @ bone_rotations(mode, bone_values_keyed) @ rests[index].T
             # The principal triple (middle angle within ±90°) is what BVH files hold; only 2π
             # jumps are removed, so values match the file's modulo 360°.
-            angles = unwrap(matrix_to_euler(file_rotations, order))
-            motion[:, skeleton.joint_rotation_columns(index)] = angles
+            motion[:, skeleton.joint_rotation_columns(index)] = unwrap(matrix_to_euler(file_rotations, order))
         if joint.has_position:
-            # The importer keys M0⁻¹ · (p - offset); undo it.
-            positions = values("location", pose_bone.location) @ rests[index].T + joint.offset
-            for column, channel in zip(columns, joint.channels):
+            # Blender keys M0⁻¹ · (p - offset); undo it.
+            positions = values("location", (0.0, 0.0, 0.0)) @ rests[index].T + joint.offset
+            for column, channel in zip(skeleton.channel_columns(index), joint.channels):
                 if channel.endswith("position"):
                     motion[:, column] = positions[:, _AXIS_INDEX[channel[0]]]
-    return Clip(name or obj.name, skeleton, frame_time, motion)
+        elif curves.keys() & {(pose_path(joint.name, "location"), axis) for axis in range(3)}:
+            keyed = True  # moved, though this layout keeps no position for it
+        if not keyed:
+            unanimated.append(joint.name)
+    frame_time = step * seconds_per_frame(obj, scene)
+    clip = Clip(name or action.name, skeleton, frame_time, motion)
+    return ReadAction(clip, tuple(unanimated), frames)
 
 
-def _pose_rotation_matrices(obj, pose_bone, values) -> np.ndarray:
-    mode = pose_bone.rotation_mode
-    if mode in ("QUATERNION", "AXIS_ANGLE"):
-        raise PcaBlendError(
-            f"bone '{pose_bone.name}' of '{obj.name}' rotates in {mode} mode; "
-            "PCA Blend reads Euler rotations as Blender's BVH importer (rotate mode Native) keys them"
-        )
-    xyz = values("rotation_euler", pose_bone.rotation_euler)
-    return euler_from_blender(xyz, mode)
+def _check_mode_is_keyed(obj, action, curves, bone_name: str, mode: str) -> None:
+    """Refuse a bone whose rotation the action keys only in another mode than the bone's own
+    (Blender plays none of it: the bone stays at rest)."""
+    for prop in _ROTATION_PATHS:
+        if any((pose_path(bone_name, prop), axis) in curves for axis in range(4)):
+            raise PcaBlendError(
+                f"bone '{bone_name}' of '{obj.name}' rotates in {mode} mode, but action '{action.name}' "
+                f"keys its {prop}: set the bone's rotation mode to the one its keys are in"
+            )
 
 
-class _CurveWriter:
-    """Writes whole F-curves with one key per frame, reusing its buffers from curve to curve."""
-
-    def __init__(self, obj: bpy.types.Object, frames: np.ndarray):
-        self.new_fcurve = compat.fcurve_maker(obj)
-        self.count = frames.size
-        self.co = np.empty(2 * frames.size, dtype=np.float32)
-        self.co[0::2] = frames
-        self.interpolation = np.full(frames.size, _LINEAR, dtype=np.int32)
-
-    def write(self, data_path: str, index: int, group: str, values: np.ndarray) -> None:
-        curve = self.new_fcurve(data_path, index, group)
-        points = curve.keyframe_points
-        points.add(self.count)
-        self.co[1::2] = values
-        points.foreach_set("co", self.co)
-        points.foreach_set("interpolation", self.interpolation)
-        curve.update()
+def read_clip(obj: bpy.types.Object, name: str | None = None) -> Clip:
+    """The armature's assigned action (for its slot) as a core clip (`read_action`)."""
+    action = compat.assigned_action(obj)
+    if action is None:
+        raise PcaBlendError(f"armature '{obj.name}' has no keyed animation to read")
+    slot = compat.assigned_slot(obj)
+    if compat.is_slotted() and slot is None:
+        raise PcaBlendError(f"armature '{obj.name}' plays action '{action.name}' without a slot")
+    read = read_action(obj, action, slot)
+    return read.clip.with_motion(read.clip.motion, name=name or obj.name)
 
 
-def _pose_euler_values(obj: bpy.types.Object, clip: Clip, rests: np.ndarray) -> dict[int, np.ndarray]:
-    """Blender's (x, y, z) Euler values per rotating joint: R_pose = M0⁻¹ · R_file · M0.
+# (data path, array index, group name, values): one F-curve to key.
+CurveValues = tuple[str, int, str, np.ndarray]
 
-    Joints that share a file order and a Blender rotation mode are converted together, so the
-    cost does not grow with the number of bones one numpy call at a time.
+
+def _joint_curves(obj: bpy.types.Object, clip: Clip, joints: Iterable[int]) -> list[CurveValues]:
+    """Every F-curve that keys the clip on `joints`, each bone in its own rotation mode.
+
+    R_pose = M0⁻¹ · R_file · M0; locations M0⁻¹ · (p - offset). Joints sharing a file order
+    and a rotation mode are converted together, so the cost does not grow with the number of
+    bones one numpy call at a time.
     """
     skeleton = clip.skeleton
+    joints = list(joints)
+    rests = rest_rotations(obj, Skeleton(tuple(skeleton.joints[i] for i in joints)))
+    rest_of = dict(zip(joints, rests))
     groups: dict[tuple[str, str], list[int]] = {}
-    for index, joint in enumerate(skeleton.joints):
-        if not joint.rotation_order:
-            continue
-        pose_bone = obj.pose.bones[joint.name]
-        if pose_bone.rotation_mode in ("QUATERNION", "AXIS_ANGLE"):
-            pose_bone.rotation_mode = joint.rotation_order[::-1]  # the Euler mode the importer uses
-        groups.setdefault((joint.rotation_order, pose_bone.rotation_mode), []).append(index)
+    for index in joints:
+        joint = skeleton.joints[index]
+        if joint.rotation_order:
+            groups.setdefault((joint.rotation_order, obj.pose.bones[joint.name].rotation_mode), []).append(index)
 
-    values = {}
+    rotation_curves: dict[int, list[CurveValues]] = {}
     for (order, mode), indices in groups.items():
         columns = np.array([skeleton.joint_rotation_columns(i) for i in indices])  # (G, 3)
         file_rotations = euler_to_matrix(clip.motion[:, columns], order)  # (F, G, 3, 3)
-        group_rests = rests[indices]
-        pose_rotations = np.swapaxes(group_rests, -1, -2) @ file_rotations @ group_rests
-        ordered = make_continuous(matrix_to_euler(pose_rotations, mode[::-1]), mode[::-1])
-        xyz = blender_values(ordered, mode)
+        group_rests = np.array([rest_of[i] for i in indices])
+        values = bone_values(mode, np.swapaxes(group_rests, -1, -2) @ file_rotations @ group_rests)
+        prop = rotation_property(mode)[0]
         for position, index in enumerate(indices):
-            values[index] = xyz[:, position]
-    return values
+            name = skeleton.joints[index].name
+            rotation_curves[index] = [(pose_path(name, prop), axis, name, values[:, position, axis])
+                                      for axis in range(values.shape[-1])]
 
-
-def write_clip(obj: bpy.types.Object, clip: Clip, action_name: str, first_frame: int = 1, *,
-               in_place: bool = False) -> bpy.types.Action:
-    """Bake the clip into a new action on the armature (keys on every frame, LINEAR).
-
-    With `in_place`, the armature's own action is emptied and keyed again (and renamed), so
-    re-baking piles up no actions. The armature's rest pose must be the one its stored layout
-    describes (a copy of the base clip's armature).
-    """
-    skeleton = clip.skeleton
-    rests = _rest_rotations(obj, skeleton)
-    frames = np.arange(clip.frame_count, dtype=float) + first_frame
-    euler_values = _pose_euler_values(obj, clip, rests)  # all the maths before any key changes
-    action = compat.assigned_action(obj) if in_place else None
-    if action is None:
-        action = compat.assign_new_action(obj, action_name)
-    else:
-        compat.clear_fcurves(obj)
-        action.name = action_name
-    writer = _CurveWriter(obj, frames)
-    for index, joint in enumerate(skeleton.joints):
-        if index in euler_values:
-            xyz = euler_values[index]
-            for axis in range(3):
-                writer.write(_pose_path(joint.name, "rotation_euler"), axis, joint.name, xyz[:, axis])
+    curves: list[CurveValues] = []
+    for index in joints:
+        joint = skeleton.joints[index]
+        curves.extend(rotation_curves.get(index, []))
         if joint.has_position:
             positions = np.zeros((clip.frame_count, 3))
             positions[:] = joint.offset  # a missing position channel keeps the rest offset
             for column, channel in zip(skeleton.channel_columns(index), joint.channels):
                 if channel.endswith("position"):
                     positions[:, _AXIS_INDEX[channel[0]]] = clip.motion[:, column]
-            locations = (positions - joint.offset) @ rests[index]  # M0⁻¹ · (p - offset), row-wise
-            for axis in range(3):
-                writer.write(_pose_path(joint.name, "location"), axis, joint.name, locations[:, axis])
+            locations = (positions - joint.offset) @ rest_of[index]  # M0⁻¹ · (p - offset), row-wise
+            curves.extend((pose_path(joint.name, "location"), axis, joint.name, locations[:, axis])
+                          for axis in range(3))
+    return curves
+
+
+def _write_curves(make: compat.FCurveMaker, curves: list[CurveValues], frames: np.ndarray) -> None:
+    """Key every curve on `frames` (LINEAR), reusing one buffer from curve to curve."""
+    co = np.empty(2 * frames.size, dtype=np.float32)
+    co[0::2] = frames
+    interpolation = np.full(frames.size, _LINEAR, dtype=np.int32)
+    for data_path, index, group, values in curves:
+        curve = make(data_path, index, group)
+        points = curve.keyframe_points
+        points.add(frames.size)
+        co[1::2] = values
+        points.foreach_set("co", co)
+        points.foreach_set("interpolation", interpolation)
+        curve.update()
+
+
+def _joints_to_key(obj: bpy.types.Object, clip: Clip, bones: Iterable[str] | None) -> list[int]:
+    names = None if bones is None else set(bones)
+    return [i for i, joint in enumerate(clip.skeleton.joints) if names is None or joint.name in names]
+
+
+def write_action(obj: bpy.types.Object, clip: Clip, action: bpy.types.Action, slot=None, *,
+                 frames: np.ndarray | None = None, first_frame: float = 1.0, bones: Iterable[str] | None = None,
+                 scene: bpy.types.Scene | None = None):
+    """Key the clip into `action` for the armature, each bone in its own rotation mode; returns
+    the slot written (None on 4.2).
+
+    The slot defaults to the action's slot for the armature, made if it has none
+    (`compat.ensure_slot`); the armature's assigned action, slot and rotation modes are left
+    as they are. Keys go on `frames`, by default one per clip frame from `first_frame` at the
+    clip's frame time on this armature's timeline (`rigs.seconds_per_frame`). `bones` limits
+    the keyed bones (default: every joint of the clip); curves the action already has on the
+    keyed properties are replaced.
+    """
+    scene = scene or bpy.context.scene
+    if frames is None:
+        frames = first_frame + np.arange(clip.frame_count) * (clip.frame_time / seconds_per_frame(obj, scene))
+    frames = np.asarray(frames, dtype=float)
+    if frames.shape != (clip.frame_count,):
+        raise PcaBlendError(f"{frames.size} key frames given for a clip of {clip.frame_count} frames")
+    curves = _joint_curves(obj, clip, _joints_to_key(obj, clip, bones))  # all the maths before any key changes
+    slot = compat.ensure_slot(obj, action) if slot is None else slot
+    compat.remove_fcurves(action, slot, {path for path, _, _, _ in curves})
+    _write_curves(compat.curve_maker(action, slot), curves, frames)
+    return slot
+
+
+def write_clip(obj: bpy.types.Object, clip: Clip, action_name: str, first_frame: int = 1, *,
+               in_place: bool = False) -> bpy.types.Action:
+    """Bake the clip into a new action assigned to the armature (keys on every frame, LINEAR),
+    and store its layout on the armature.
+
+    With `in_place`, the armature's own action is emptied and keyed again (and renamed), so
+    re-baking piles up no actions. Each bone is keyed in its own rotation mode.
+    """
+    frames = np.arange(clip.frame_count, dtype=float) + first_frame
+    curves = _joint_curves(obj, clip, range(len(clip.skeleton.joints)))  # all the maths first
+    action = compat.assigned_action(obj) if in_place else None
+    if action is None:
+        action = compat.assign_new_action(obj, action_name)
+    else:
+        compat.clear_fcurves(obj)
+        action.name = action_name
+    _write_curves(compat.fcurve_maker(obj), curves, frames)
     store_skeleton(obj, clip)
     return action

@@ -1,30 +1,88 @@
-"""Do two clips share a skeleton? Joints are matched by name; layouts must agree."""
+"""Do two clips share a skeleton? Joints are matched by name, tolerating the usual prefixes.
+
+Rigs name the same bone differently: Mixamo's ``mixamorig:Hips`` (or ``mixamorig7:Hips``
+after a second import), a namespace before ``:`` or ``|`` (``Armature|Hips``), Rigify's
+deform bones ``DEF-spine``. Joints match by their exact names first, then by the name left
+once those prefixes are dropped (`canonical_name`), where that is unique on both sides.
+"""
 
 from __future__ import annotations
 
+import re
+from dataclasses import replace
+from typing import Sequence
+
 import numpy as np
 
-from ..motion.clip import Clip
 from ..errors import PcaBlendError
+from ..motion.clip import POSITION_CHANNELS, ROTATION_CHANNELS, Clip, Skeleton
+from ..rotations.euler import euler_to_matrix, matrix_to_euler, unwrap
 
 MAX_DIFFERENCES_SHOWN = 3
+MAX_NAMES_SHOWN = 3
+NAMESPACE_SEPARATORS = re.compile(r"[:|]")
+NAME_PREFIXES = ("DEF-",)  # Rigify's deform bones
+
+
+def canonical_name(name: str) -> str:
+    """The joint name without namespace (``mixamorig:``, ``Armature|``) or ``DEF-`` prefix."""
+    base = NAMESPACE_SEPARATORS.split(name)[-1]
+    for prefix in NAME_PREFIXES:
+        if base.startswith(prefix) and len(base) > len(prefix):
+            base = base[len(prefix):]
+    return base or name
+
+
+def match_joint_names(names_a: Sequence[str], names_b: Sequence[str]) -> dict[str, str]:
+    """A's joint name -> B's for the joints that match: equal names, then equal canonical
+    names among the rest where each side has that canonical name once."""
+    matched = {name: name for name in names_a if name in set(names_b)}
+    rest_a = [name for name in names_a if name not in matched]
+    rest_b = [name for name in names_b if name not in matched.values()]
+
+    def unique_by_canonical(names: list[str]) -> dict[str, str]:
+        by_canonical: dict[str, list[str]] = {}
+        for name in names:
+            by_canonical.setdefault(canonical_name(name), []).append(name)
+        return {canonical: found[0] for canonical, found in by_canonical.items() if len(found) == 1}
+
+    canonical_b = unique_by_canonical(rest_b)
+    for canonical, name_a in unique_by_canonical(rest_a).items():
+        if canonical in canonical_b:
+            matched[name_a] = canonical_b[canonical]
+    return matched
+
+
+def _joint_pairs(skeleton_a: Skeleton, skeleton_b: Skeleton) -> dict[str, str]:
+    return match_joint_names(skeleton_a.joint_names, skeleton_b.joint_names)
+
+
+def _unmatched(names: list[str], here: str, there: str) -> str:
+    """One line naming the first few joints of one side that the other lacks, and how many."""
+    if len(names) == 1:
+        return f"joint '{names[0]}' is in {here} but not in {there}"
+    shown = ", ".join(f"'{name}'" for name in names[:MAX_NAMES_SHOWN])
+    more = len(names) - MAX_NAMES_SHOWN
+    return f"{len(names)} joints are in {here} but not in {there}: {shown}" + (f" and {more} more" if more > 0 else "")
 
 
 def layout_differences(clip_a: Clip, clip_b: Clip) -> list[str]:
-    """Every way the two hierarchies differ in joints, channel layout or rotation order."""
-    joints_a = {j.name: j for j in clip_a.skeleton.joints}
+    """Every way the two hierarchies differ: joints only one side has (one line per side),
+    then the matched joints' channel layouts or rotation orders."""
+    pairs = _joint_pairs(clip_a.skeleton, clip_b.skeleton)
     joints_b = {j.name: j for j in clip_b.skeleton.joints}
     differences = []
-    for name in joints_a:
-        if name not in joints_b:
-            differences.append(f"joint '{name}' is in A but not in B")
-    for name in joints_b:
-        if name not in joints_a:
-            differences.append(f"joint '{name}' is in B but not in A")
-    for name, joint_a in joints_a.items():
-        joint_b = joints_b.get(name)
-        if joint_b is None:
+    only_a = [j.name for j in clip_a.skeleton.joints if j.name not in pairs]
+    only_b = [j.name for j in clip_b.skeleton.joints if j.name not in set(pairs.values())]
+    if only_a:
+        differences.append(_unmatched(only_a, "A", "B"))
+    if only_b:
+        differences.append(_unmatched(only_b, "B", "A"))
+    for joint_a in clip_a.skeleton.joints:
+        if joint_a.name not in pairs:
             continue
+        joint_b = joints_b[pairs[joint_a.name]]
+        name = joint_a.name if joint_a.name == joint_b.name else f"{joint_a.name}' / '{joint_b.name}"
         order_a, order_b = joint_a.rotation_order, joint_b.rotation_order
         if order_a != order_b:
             differences.append(
@@ -39,25 +97,66 @@ def layout_differences(clip_a: Clip, clip_b: Clip) -> list[str]:
 
 
 def check_same_layout(clip_a: Clip, clip_b: Clip) -> None:
-    """Raise naming the first differences if the clips cannot be blended channel by channel."""
+    """Raise naming the unmatched joints of each side and the first other differences if the
+    clips cannot be blended channel by channel."""
     differences = layout_differences(clip_a, clip_b)
     if differences:
-        shown = "; ".join(differences[:MAX_DIFFERENCES_SHOWN])
-        more = len(differences) - MAX_DIFFERENCES_SHOWN
+        unmatched = [d for d in differences if " but not in " in d]
+        others = [d for d in differences if " but not in " not in d]
+        shown = unmatched + others[:MAX_DIFFERENCES_SHOWN]
+        more = len(others) - MAX_DIFFERENCES_SHOWN
         suffix = f" (and {more} more)" if more > 0 else ""
         raise PcaBlendError(
             f"the skeletons of A ({clip_a.source or clip_a.name}) and B "
-            f"({clip_b.source or clip_b.name}) differ: {shown}{suffix}"
+            f"({clip_b.source or clip_b.name}) differ: {'; '.join(shown)}{suffix}"
         )
 
 
 def rotation_columns_matching(reference: Clip, other: Clip) -> np.ndarray:
     """Rotation columns of `other`, ordered to line up with `reference`'s rotation columns.
 
-    The layouts must already agree (`check_same_layout`); only the joint order may differ.
+    The layouts must already agree (`check_same_layout`); only the joint order and the names'
+    prefixes may differ.
     """
+    pairs = _joint_pairs(reference.skeleton, other.skeleton)
     columns_by_label = {label: i for i, label in enumerate(other.skeleton.channel_labels())}
     reference_labels = reference.skeleton.channel_labels()
-    return np.array(
-        [columns_by_label[reference_labels[i]] for i in reference.skeleton.rotation_columns()], dtype=int
-    )
+    columns = []
+    for column in reference.skeleton.rotation_columns():
+        joint, channel = reference_labels[column].rsplit(".", 1)
+        columns.append(columns_by_label[f"{pairs[joint]}.{channel}"])
+    return np.array(columns, dtype=int)
+
+
+def conformed(reference: Clip, other: Clip) -> Clip:
+    """`other` made to `reference`'s layout where that changes no motion: its matched joints
+    take the reference's names; three rotation channels in another order are the same
+    rotations in the reference's order; position channels the reference has and it lacks
+    hold its own offset (a BVH position channel replaces the offset). Anything else, such as
+    unmatched joints, is left for `check_same_layout` to name."""
+    pairs = {b: a for a, b in _joint_pairs(reference.skeleton, other.skeleton).items()}
+    reference_joints = {j.name: j for j in reference.skeleton.joints}
+    joints, columns = [], []
+    for index, joint in enumerate(other.skeleton.joints):
+        values = dict(zip(joint.channels, other.motion[:, other.skeleton.channel_columns(index)].T))
+        target = reference_joints.get(pairs.get(joint.name, ""))
+        channels = joint.channels
+        if target is not None:
+            order, target_order = joint.rotation_order, target.rotation_order
+            reordered = len(order) == 3 and len(target_order) == 3 and order != target_order
+            if reordered:
+                angles = np.stack([values.pop(f"{axis}rotation") for axis in order], axis=-1)
+                turned = unwrap(matrix_to_euler(euler_to_matrix(angles, order), target_order))
+                values.update((f"{axis}rotation", turned[:, k]) for k, axis in enumerate(target_order))
+            for k, channel in enumerate(POSITION_CHANNELS):
+                if channel in target.channels and channel not in values:
+                    values[channel] = np.full(other.frame_count, float(joint.offset[k]))
+            if set(values) == set(target.channels):
+                channels = target.channels
+            elif reordered:  # its own layout, the rotation channels in the new order
+                rotations = iter(f"{axis}rotation" for axis in target_order)
+                channels = tuple(next(rotations) if c in ROTATION_CHANNELS else c for c in joint.channels)
+        joints.append(replace(joint, name=target.name if target is not None else joint.name, channels=channels))
+        columns.extend(values[channel] for channel in channels)
+    motion = np.stack(columns, axis=1) if columns else np.zeros((other.frame_count, 0))
+    return other.with_motion(motion, skeleton=Skeleton(tuple(joints)))

@@ -170,3 +170,64 @@ def twist_angle(rotations: np.ndarray, axis: np.ndarray) -> np.ndarray:
     along = np.sum(quaternions[..., 1:] * np.asarray(axis, dtype=float), axis=-1)
     twist = 2.0 * np.arctan2(along, quaternions[..., 0])
     return np.where(twist > np.pi, twist - 2.0 * np.pi, twist)
+
+
+def quaternions_to_rotations(quaternions: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) rotations of (..., 4) quaternions (w, x, y, z), normalised first as Blender
+    does; a zero quaternion gives the identity."""
+    quaternions = np.asarray(quaternions, dtype=float)
+    if quaternions.shape[-1:] != (4,):
+        raise PcaBlendError(f"quaternions need 4 values (w, x, y, z) in the last axis, got shape {quaternions.shape}")
+    norm = np.linalg.norm(quaternions, axis=-1, keepdims=True)
+    unit = np.where(norm > 0.0, quaternions / np.where(norm > 0.0, norm, 1.0), np.array([1.0, 0.0, 0.0, 0.0]))
+    w, x, y, z = unit[..., 0], unit[..., 1], unit[..., 2], unit[..., 3]
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+    ], -2)
+
+
+def continuous_quaternions(quaternions: np.ndarray) -> np.ndarray:
+    """(F, ..., 4) quaternions with signs flipped along time (axis 0) so that each lies in the
+    half of the sphere nearest the one before (q and -q are the same rotation); the first is kept."""
+    quaternions = np.array(quaternions, dtype=float)
+    if quaternions.shape[0] < 2:
+        return quaternions
+    flips = np.sum(quaternions[1:] * quaternions[:-1], axis=-1) < 0.0
+    signs = np.concatenate([np.ones_like(flips[:1], dtype=float),
+                            np.where(np.cumsum(flips, axis=0) % 2 == 1, -1.0, 1.0)], axis=0)
+    return quaternions * signs[..., None]
+
+
+def axis_angles_to_rotations(values: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) rotations of (..., 4) axis-angle values (angle, x, y, z) as Blender keeps
+    them; the axis is normalised, and a zero axis gives the identity."""
+    values = np.asarray(values, dtype=float)
+    if values.shape[-1:] != (4,):
+        raise PcaBlendError(f"axis-angle values need 4 numbers (angle, x, y, z), got shape {values.shape}")
+    axis = values[..., 1:]
+    norm = np.linalg.norm(axis, axis=-1, keepdims=True)
+    unit = np.where(norm > 0.0, axis / np.where(norm > 0.0, norm, 1.0), 0.0)
+    return exp(unit * values[..., :1])
+
+
+def rotations_to_axis_angles(rotations: np.ndarray) -> np.ndarray:
+    """(F, ..., 4) axis-angle values (angle, x, y, z) of (F, ..., 3, 3) rotations, continuous
+    along time: the axis keeps the side of the one before (the angle turning negative
+    instead), and a rotation of no angle keeps the axis before it ((0, 1, 0) at the start,
+    Blender's default)."""
+    vectors = log(np.asarray(rotations, dtype=float))
+    angle = np.linalg.norm(vectors, axis=-1)
+    axis = vectors / np.maximum(angle, 1e-300)[..., None]
+    values = np.empty(vectors.shape[:-1] + (4,))
+    previous = np.broadcast_to(np.array([0.0, 1.0, 0.0]), vectors.shape[1:]).copy()
+    for frame in range(vectors.shape[0]):  # sequential: each frame's axis depends on the last
+        turned = angle[frame] > 0.0
+        current = np.where(turned[..., None], axis[frame], previous)
+        flip = np.sum(current * previous, axis=-1) < 0.0
+        sign = np.where(flip, -1.0, 1.0)
+        values[frame, ..., 0] = sign * angle[frame]
+        values[frame, ..., 1:] = current * sign[..., None]
+        previous = values[frame, ..., 1:]
+    return values

@@ -1,0 +1,156 @@
+"""The skeleton of any armature, as BVH-style joints in the file's axes.
+
+An armature imported (or baked) by pca_blend keeps its BVH file's layout as a custom property
+and uses it, so that its export gives the file's layout back. Any other armature's skeleton
+is read from the armature itself: joints are its bones, parents before children; offsets
+are the rest heads' differences and End Sites the leaf bones' tails, in armature space
+turned to the file's axes (Y up) by G⁻¹; each bone rotates in its own Euler order (the mode
+reversed: Blender names the order of application) or ZXY for quaternion and axis-angle bones;
+position channels go to the bones the actions key ``location`` on.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Iterable
+
+import bpy
+import numpy as np
+from bpy_extras.io_utils import axis_conversion
+
+from ..core.errors import PcaBlendError
+from ..core.motion.clip import POSITION_CHANNELS, Clip, Joint, Skeleton, skeleton_from_dict, skeleton_to_dict
+from ..core.rotations.so3 import nearest_rotation
+from . import compat
+
+# Custom properties the add-on keeps on armatures it imports or bakes.
+SKELETON_PROPERTY = "pca_blend_skeleton"
+FRAME_TIME_PROPERTY = "pca_blend_frame_time"
+SOURCE_PROPERTY = "pca_blend_source"
+
+EULER_MODES = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
+NON_EULER_ORDER = "ZXY"  # file order for quaternion and axis-angle bones (the usual BVH one)
+
+
+def file_axes() -> np.ndarray:
+    """G: the importer's default axis change (BVH's -Z forward, Y up, to Blender's)."""
+    return np.array(axis_conversion(from_forward='-Z', from_up='Y').to_3x3(), dtype=float)
+
+
+def pose_path(bone_name: str, prop: str) -> str:
+    """The F-curve data path of a pose bone's property, e.g. ``pose.bones["Hips"].location``."""
+    return f'pose.bones["{bpy.utils.escape_identifier(bone_name)}"].{prop}'
+
+
+def store_skeleton(obj: bpy.types.Object, clip: Clip) -> None:
+    """Remember the file's hierarchy and frame time on the armature, for extraction and export."""
+    obj[SKELETON_PROPERTY] = json.dumps(skeleton_to_dict(clip.skeleton))
+    obj[FRAME_TIME_PROPERTY] = float(clip.frame_time)
+    if clip.source:
+        obj[SOURCE_PROPERTY] = clip.source
+
+
+def has_stored_skeleton(obj: bpy.types.Object) -> bool:
+    """Was the armature imported or baked by pca_blend (does it keep a BVH layout)?"""
+    return SKELETON_PROPERTY in obj
+
+
+def stored_skeleton(obj: bpy.types.Object) -> tuple[Skeleton, float]:
+    """The hierarchy and frame time kept on an armature imported or baked by pca_blend."""
+    text = obj.get(SKELETON_PROPERTY)
+    if not isinstance(text, str):
+        raise PcaBlendError(
+            f"armature '{obj.name}' was not imported by PCA Blend (no BVH layout stored on it); "
+            "import it with 'Import BVH Pair'"
+        )
+    try:
+        skeleton = skeleton_from_dict(json.loads(text))
+    except (ValueError, KeyError, TypeError) as error:
+        raise PcaBlendError(f"armature '{obj.name}': the stored BVH layout is damaged ({error})") from None
+    return skeleton, float(obj.get(FRAME_TIME_PROPERTY, 1.0 / 30.0))
+
+
+def rotation_order(pose_bone: bpy.types.PoseBone) -> str:
+    """The file order of a bone's three rotation channels: its Euler mode reversed, or ZXY."""
+    mode = pose_bone.rotation_mode
+    return mode[::-1] if mode in EULER_MODES else NON_EULER_ORDER
+
+
+def location_keyed_bones(obj: bpy.types.Object, action: bpy.types.Action, slot=None) -> set[str]:
+    """Names of the armature's bones whose ``location`` the action keys (for the object's slot)."""
+    slot = slot if slot is not None else compat.slot_for(obj, action)
+    paths = {pose_path(bone.name, "location"): bone.name for bone in obj.data.bones}
+    return {paths[c.data_path] for c in compat.action_fcurves(action, slot)
+            if c.data_path in paths and len(c.keyframe_points)}
+
+
+def _bones_parents_first(obj: bpy.types.Object) -> list[bpy.types.Bone]:
+    """The armature's bones depth first, each tree in the armature's order (as a BVH lists them)."""
+    ordered = []
+    pending = [bone for bone in reversed(list(obj.data.bones)) if bone.parent is None]
+    while pending:
+        bone = pending.pop()
+        ordered.append(bone)
+        pending.extend(reversed(list(bone.children)))
+    return ordered
+
+
+def built_skeleton(obj: bpy.types.Object, position_bones: Iterable[str] = ()) -> Skeleton:
+    """The armature's own skeleton (see the module note); `position_bones` get position channels."""
+    if obj.type != 'ARMATURE' or not len(obj.data.bones):
+        raise PcaBlendError(f"'{obj.name}' is not an armature with bones")
+    axes_inverse = file_axes().T
+    positioned = set(position_bones)
+    bones = _bones_parents_first(obj)
+    index_of = {bone.name: index for index, bone in enumerate(bones)}
+    joints = []
+    for bone in bones:
+        head = np.array(bone.head_local, dtype=float)
+        parent_head = np.array(bone.parent.head_local, dtype=float) if bone.parent else np.zeros(3)
+        tail = np.array(bone.tail_local, dtype=float)
+        order = rotation_order(obj.pose.bones[bone.name])
+        channels = (POSITION_CHANNELS if bone.name in positioned else ()) + tuple(f"{a}rotation" for a in order)
+        joints.append(Joint(
+            name=bone.name,
+            parent=index_of[bone.parent.name] if bone.parent else -1,
+            offset=axes_inverse @ (head - parent_head),
+            channels=channels,
+            end_site=None if bone.children else axes_inverse @ (tail - head),
+        ))
+    return Skeleton(tuple(joints))
+
+
+def armature_skeleton(obj: bpy.types.Object, actions: Iterable[bpy.types.Action] = (),
+                      position_bones: Iterable[str] = ()) -> Skeleton:
+    """The stored BVH layout where the armature has one, else its own skeleton with position
+    channels on the bones any of `actions` keys ``location`` on (and on `position_bones`)."""
+    if has_stored_skeleton(obj):
+        return stored_skeleton(obj)[0]
+    positioned = set(position_bones)
+    for action in actions:
+        positioned |= location_keyed_bones(obj, action)
+    return built_skeleton(obj, positioned)
+
+
+def seconds_per_frame(obj: bpy.types.Object, scene: bpy.types.Scene) -> float:
+    """What one Blender frame of the armature's actions lasts: its BVH file's frame time where
+    pca_blend imported it (one key per file frame), else the scene's (fps and fps_base)."""
+    if has_stored_skeleton(obj):
+        return stored_skeleton(obj)[1]
+    return float(scene.render.fps_base) / float(scene.render.fps)
+
+
+def rest_rotations(obj: bpy.types.Object, skeleton: Skeleton) -> np.ndarray:
+    """(J, 3, 3) M0 = G⁻¹ · M per joint: the bone's rest orientation in the file's axes."""
+    bones = obj.data.bones
+    axes_inverse = file_axes().T
+    rests = np.empty((len(skeleton.joints), 3, 3))
+    for index, joint in enumerate(skeleton.joints):
+        bone = bones.get(joint.name)
+        if bone is None:
+            raise PcaBlendError(f"armature '{obj.name}' has no bone '{joint.name}'")
+        rests[index] = axes_inverse @ np.array(bone.matrix_local.to_3x3(), dtype=float)
+    # Blender keeps matrices in float32, so they are orthonormal only to about 1e-7. Near
+    # gimbal lock Euler decomposition amplifies that into hundredths of a degree: use the
+    # nearest true rotation (polar decomposition) instead.
+    return nearest_rotation(rests)
