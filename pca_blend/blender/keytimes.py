@@ -22,13 +22,14 @@ EVEN_SPACING = 0.01
 
 def key_times(curves: list[bpy.types.FCurve]) -> np.ndarray:
     """(N,) the distinct frames the curves have keys on, ascending."""
-    chunks = []
+    chunks: list[np.ndarray] = []
     for curve in curves:
         count = len(curve.keyframe_points)
         if count:
             co = np.empty(2 * count, dtype=np.float32)
             curve.keyframe_points.foreach_get("co", co)
-            chunks.append(co[0::2])
+            if not (chunks and np.array_equal(chunks[-1], co[0::2])):  # baked curves share their times
+                chunks.append(co[0::2])
     if not chunks:
         return np.zeros(0)
     times = np.unique(np.concatenate(chunks)).astype(float)
