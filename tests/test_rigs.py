@@ -454,3 +454,19 @@ def test_the_actions_of_a_rig_are_those_that_key_its_bones_or_have_its_slot(blen
     assert [a.name for a in compat.actions_of(other)] == ["theirs"]
     empty = blender.data.actions.new("empty")
     assert empty not in compat.actions_of(obj)
+
+
+def test_an_armature_never_evaluated_can_switch_actions(blender):
+    """bpy 4.5 and 5.0 crash switching the action of an armature that has no pose yet (compat)."""
+    from pca_blend.blender import compat
+
+    obj = blender.data.objects.new("Fresh", blender.data.armatures.new("Fresh"))
+    blender.context.collection.objects.link(obj)
+    assert obj.pose is None
+    first = compat.assign_new_action(obj, "first")
+    second = blender.data.actions.new("second")
+    compat.assign(obj, second)
+    compat.assign(obj, first)
+    assert compat.assigned_action(obj) == first
+    if compat.is_slotted():
+        assert compat.assigned_slot(obj) == compat.slot_for(obj, first)

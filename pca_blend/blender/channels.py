@@ -243,7 +243,7 @@ def _write_curves(make: compat.FCurveMaker, curves: list[CurveValues], frames: n
         curve.update()
 
 
-def _joints_to_key(obj: bpy.types.Object, clip: Clip, bones: Iterable[str] | None) -> list[int]:
+def _joints_to_key(clip: Clip, bones: Iterable[str] | None) -> list[int]:
     names = None if bones is None else set(bones)
     return [i for i, joint in enumerate(clip.skeleton.joints) if names is None or joint.name in names]
 
@@ -267,7 +267,7 @@ def write_action(obj: bpy.types.Object, clip: Clip, action: bpy.types.Action, sl
     frames = np.asarray(frames, dtype=float)
     if frames.shape != (clip.frame_count,):
         raise PcaBlendError(f"{frames.size} key frames given for a clip of {clip.frame_count} frames")
-    curves = _joint_curves(obj, clip, _joints_to_key(obj, clip, bones))  # all the maths before any key changes
+    curves = _joint_curves(obj, clip, _joints_to_key(clip, bones))  # all the maths before any key changes
     slot = compat.ensure_slot(obj, action) if slot is None else slot
     compat.remove_fcurves(action, slot, {path for path, _, _, _ in curves})
     _write_curves(compat.curve_maker(action, slot), curves, frames)

@@ -4,9 +4,11 @@
 channelbags; 5.0 removed ``Action.fcurves``. Everything else in pca_blend reads and writes
 F-curves through the functions here.
 
-Two things crash bpy 4.5 and 5.0 (not 4.2, not 5.3): ``ActionSlot.users()`` (even on a slot
-nobody uses), and setting ``action_slot`` to the slot an object already has. The functions
-here find an object's slot without ``users()`` and assign a slot only where it changes.
+bpy 4.5 and 5.0 (not 4.2, not 5.3) crash (segmentation fault) when an armature object has no
+pose yet (made with ``bpy.data.objects.new`` and never evaluated: ``obj.pose`` is None) and
+its slot users are looked up: ``ActionSlot.users()``, or changing its assigned action or
+slot once it has one. The functions here find an object's slot without ``users()`` and give
+such an armature its pose (a view layer update) before changing what it plays.
 """
 
 from __future__ import annotations
@@ -141,19 +143,27 @@ def ensure_slot(obj: bpy.types.Object, action: bpy.types.Action):
     return slot_for(obj, action) or action.slots.new(id_type='OBJECT', name=obj.name)
 
 
+def _ensure_pose(obj: bpy.types.Object) -> None:
+    """Give an armature that was never evaluated its pose (see the module note)."""
+    if obj.type == 'ARMATURE' and obj.pose is None:
+        bpy.context.view_layer.update()
+
+
 def assign(obj: bpy.types.Object, action: bpy.types.Action, slot=None) -> None:
     """Make the object play `action` (with `slot` on 4.4+: default its `ensure_slot`)."""
+    _ensure_pose(obj)
     anim = obj.animation_data or obj.animation_data_create()
     if anim.action != action:
         anim.action = action
     if is_slotted():
         slot = slot or ensure_slot(obj, action)
-        if anim.action_slot is None or anim.action_slot.handle != slot.handle:  # see the module note
+        if anim.action_slot is None or anim.action_slot.handle != slot.handle:
             anim.action_slot = slot
 
 
 def assign_new_action(obj: bpy.types.Object, name: str) -> bpy.types.Action:
     """Create an empty action named `name` and assign it (and a slot for it) to the object."""
+    _ensure_pose(obj)
     anim = obj.animation_data or obj.animation_data_create()
     action = bpy.data.actions.new(name)
     anim.action = action
@@ -168,6 +178,7 @@ def push_to_nla(obj: bpy.types.Object, action: bpy.types.Action, slot, track_nam
                 start_frame: float) -> bpy.types.NlaStrip:
     """A new NLA track on top of the object's, holding one strip that plays (action, slot)
     from `start_frame`; the object's assigned action and other tracks are left as they are."""
+    _ensure_pose(obj)
     anim = obj.animation_data or obj.animation_data_create()
     track = anim.nla_tracks.new()
     track.name = track_name
