@@ -2,6 +2,11 @@
 
 import sys
 
-from .cli import main, script_arguments
+from .core.io import interrupts
+
+# Before numpy and bpy load (seconds): a Ctrl-C even then ends with one line, not a traceback.
+interrupts.install()
+
+from .cli import main, script_arguments  # noqa: E402  (after the handlers, on purpose)
 
 sys.exit(main(script_arguments(sys.argv)))

@@ -3,22 +3,31 @@
     python -m pca_blend A.bvh B.bvh -o OUT.bvh [options]
     blender -b --python pca_blend/batch.py -- A.bvh B.bvh -o OUT.bvh [options]
 
-Exit status 0 on success, 2 on bad input (one line on stderr, no traceback). Every output is
-checked before any work starts and written to a temporary file first; they replace their
-targets together at the end, so a failure leaves none behind.
+Exit status 0 on success, 2 on bad input (one line on stderr, no traceback), 128 + the signal
+for SIGINT, SIGTERM and SIGHUP (130, 143, 129: one line, every temporary file removed). Every
+output is checked before any work starts (never an input, a regular file, room on its disk)
+and written to a temporary file first; they replace their targets together at the end, so a
+failure leaves none behind. See README, "Safety".
 """
 
 from __future__ import annotations
 
 import argparse
-import json
+import contextlib
 import math
 import os
 import sys
 import time
+import warnings
+
+import numpy as np
 
 from . import __version__
-from .core.io.atomic import check_writable, staged_outputs
+from .core.io import interrupts, temporaries
+from .core.io.atomic import check_free_space, check_writable, staged_outputs
+from .core.io.inputs import check_frames, check_input_file
+from .core.io.messages import cut_message, json_text, quote
+from .core.io.paths import check_outputs_apart
 from .core.align.modes import ALIGN_MODES
 from .core.cleanup.steps import DEFAULT_CLAMP_DEG, CleanupSettings
 from .core.method.blend import DEFAULT_RECIPE, DEFAULT_SIGMA, analyze_pair, choose_n_components, finish_blend
@@ -29,10 +38,17 @@ from .core.errors import PcaBlendError
 from .core.progress import StderrProgress
 from .core.method.recipes import PRESETS, parse_recipe
 from .core.method.figures import blend_figures
-from .core.io.report import build_report
+from .core.io.report import build_report, report_json
 
 EXIT_OK = 0
 EXIT_BAD_INPUT = 2
+
+# Generous sizes of the outputs, for the free-space check before any work: a BVH value takes
+# at most about 20 characters (measured: 15.6 on the CMU pair); a .blend keeps three actions
+# of keys (measured: about 60 bytes a key); the report and the picture stay small.
+_BVH_BYTES_PER_VALUE = 26
+_BLEND_BYTES_PER_KEY = 150
+_FIXED_BYTES = {"bvh": 1 << 20, "blend": 8 << 20, "report": 4 << 20, "preview": 8 << 20}
 
 
 class _ArgumentParser(argparse.ArgumentParser):
@@ -104,8 +120,7 @@ def _check_request(args) -> None:
         raise PcaBlendError(f"--sigma must be in (0, 1], got {args.sigma:g}")
     if args.n_components is not None and args.n_components < 0:
         raise PcaBlendError(f"--n must be between 0 and K, got {args.n_components}")
-    if args.frames is not None and args.frames < 2:
-        raise PcaBlendError(f"--frames must be at least 2, got {args.frames}")
+    check_frames(args.frames)
     if args.smooth is not None and not (args.smooth > 0 and math.isfinite(args.smooth)):
         raise PcaBlendError(f"--smooth must be a finite cut-off above 0 Hz, got {args.smooth:g}")
     if args.clamp is not None and not (args.clamp >= 0 and math.isfinite(args.clamp)):
@@ -114,16 +129,35 @@ def _check_request(args) -> None:
     check_request(args.base, args.align, args.space, args.frames)
     if args.feet is not None and not all(name.strip() for name in args.feet.split(",")):
         raise PcaBlendError(f"--feet needs ankle joint names separated by commas, got {args.feet!r}")
-    outputs = [p for p in (args.output, args.report, args.save_blend, args.preview) if p is not None]
-    if any(not p.strip() for p in outputs):
+    outputs = _outputs(args)
+    if any(not path.strip() for path in outputs.values()):
         raise PcaBlendError("an output path is empty")
-    if len({os.path.realpath(p) for p in outputs}) != len(outputs):
-        raise PcaBlendError("the outputs -o, --report, --save-blend and --preview must be different files")
-    for path in outputs:
-        check_writable(path, force=args.force)
     for path in (args.clip_a, args.clip_b):
-        if not os.path.isfile(path):
-            raise PcaBlendError(f"{path}: no such file")
+        check_input_file(path)
+    check_outputs_apart({"A": args.clip_a, "B": args.clip_b}, outputs)
+    for flag, path in outputs.items():
+        # Blender saves through "NAME@" beside its target: that name must fit the file system too.
+        check_writable(path, force=args.force, side_names=("@",) if flag == "--save-blend" else ())
+
+
+def _outputs(args) -> dict[str, str]:
+    """Each output the command was asked for, by its flag."""
+    flags = {"-o": args.output, "--report": args.report, "--save-blend": args.save_blend, "--preview": args.preview}
+    return {flag: path for flag, path in flags.items() if path is not None}
+
+
+def _check_room(args, clip_a, clip_b) -> None:
+    """Enough free space for every output, from generous estimates of their sizes."""
+    base = clip_a if args.base == "a" else clip_b
+    values = base.frame_count * base.motion.shape[1]
+    keys = (clip_a.frame_count + clip_b.frame_count + base.frame_count) * base.motion.shape[1]
+    estimates = {
+        "-o": _FIXED_BYTES["bvh"] + _BVH_BYTES_PER_VALUE * values,
+        "--save-blend": _FIXED_BYTES["blend"] + _BLEND_BYTES_PER_KEY * keys,
+        "--report": _FIXED_BYTES["report"],
+        "--preview": _FIXED_BYTES["preview"],
+    }
+    check_free_space({path: estimates[flag] for flag, path in _outputs(args).items()})
 
 
 def run(args, progress=None) -> dict:
@@ -158,6 +192,7 @@ def run(args, progress=None) -> dict:
     from .core.motion.skeletons import check_same_layout
 
     check_same_layout(clip_a, clip_b)
+    _check_room(args, clip_a, clip_b)
     if args.feet is not None:
         from .core.gait.feet import find_feet
         from .core.motion.axes import find_up_axis
@@ -195,6 +230,7 @@ def run(args, progress=None) -> dict:
     stage("clean-up", 0.52)
     result = finish_blend(pair, analysis, recipe, n, CleanupSettings(
         foot_lock=args.foot_lock, smooth_hz=args.smooth, clamp_deg=args.clamp))
+    pipeline.check_bakeable(result.clip)
     for note in result.notes:
         sys.stderr.write(f"pca_blend: warning: {note}\n")
     done("clean-up")
@@ -221,34 +257,49 @@ def run(args, progress=None) -> dict:
         if args.save_blend:
             pipeline.save_blend_copy(staged.fresh_path(outputs["blend"]), named=outputs["blend"])
         done("write")
-        report = build_report(result, timings, outputs, {
+        report = build_report(result, timings, {kind: json_text(path) for kind, path in outputs.items()}, {
             "figures": figures,
             "pca_blend_version": __version__,
             "blender_version": ".".join(str(v) for v in bpy.app.version),
             "result_object": result_obj.name,
-        })
+        }, input_paths=(json_text(os.path.abspath(args.clip_a)), json_text(os.path.abspath(args.clip_b))))
         if args.preview:
             from .core.io.svg import preview_svg
 
             staged.write_text(outputs["preview"], preview_svg(result))
         if args.report:
-            staged.write_text(outputs["report"], json.dumps(report, indent=2) + "\n")
-    progress(1.0, f"wrote {', '.join(outputs.values())}")
+            staged.write_text(outputs["report"], report_json(report))
+    progress(1.0, f"wrote {', '.join(quote(path) for path in outputs.values())}")
     return report
+
+
+def error_line(error: BaseException) -> str:
+    """The one line a failed run ends with (without the 'pca_blend: error: ' in front)."""
+    if isinstance(error, OSError):  # what no check turned into a message of ours
+        reason = error.strerror or str(error) or type(error).__name__
+        return cut_message(f"{quote(error.filename)}: {reason}" if error.filename else reason)
+    # A recipe error's caret drawing stays for the panel; its column is in line one.
+    text = str(error) or type(error).__name__
+    return cut_message(text).splitlines()[0]
+
+
+@contextlib.contextmanager
+def _quiet_numerics():
+    """numpy's floating-point warnings never reach the terminal: a value that overflows is
+    caught where it matters (a result that is not finite is an error; the report writes null)."""
+    with warnings.catch_warnings(), np.errstate(all="ignore"):
+        warnings.simplefilter("ignore", RuntimeWarning)
+        yield
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point; `argv` excludes the program name."""
     argv = sys.argv[1:] if argv is None else argv
-    try:
-        args = build_parser().parse_args(argv)
-        run(args)
-    except OSError as error:  # e.g. the disk filled up while writing
-        sys.stderr.write(f"pca_blend: error: {error.filename or ''}: {error.strerror or error}\n")
-        return EXIT_BAD_INPUT
-    except PcaBlendError as error:
-        # One line: a recipe error's caret drawing stays for the panel; its column is in line one.
-        first_line = str(error).splitlines()[0] if str(error) else type(error).__name__
-        sys.stderr.write(f"pca_blend: error: {first_line}\n")
-        return EXIT_BAD_INPUT
+    with interrupts.ending_cleanly(), temporaries.recording_written(), _quiet_numerics():
+        try:
+            args = build_parser().parse_args(argv)
+            run(args)
+        except (OSError, PcaBlendError) as error:
+            sys.stderr.write(f"pca_blend: error: {error_line(error)}\n")
+            return EXIT_BAD_INPUT
     return EXIT_OK

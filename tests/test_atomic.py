@@ -7,6 +7,7 @@ from pathlib import Path
 import pytest
 
 from pca_blend.core.io.atomic import check_writable, replace_atomic, staged_outputs, write_text_atomic
+from pca_blend.core.io.messages import quote
 from pca_blend.core.errors import PcaBlendError
 
 
@@ -31,7 +32,7 @@ def test_existing_file_is_refused_without_force_and_untouched(tmp_path):
     path.write_text("precious")
     with pytest.raises(PcaBlendError, match="force") as caught:
         write_text_atomic(path, "new")
-    assert str(caught.value).startswith(str(path))
+    assert str(caught.value).startswith(quote(path))
     assert path.read_text() == "precious"
     assert list(tmp_path.iterdir()) == [path]
 
@@ -49,7 +50,7 @@ def test_failing_rename_leaves_no_temp_file_and_the_original_untouched(tmp_path,
     monkeypatch.setattr(os, "replace", _fail)
     with pytest.raises(PcaBlendError, match="No space left") as caught:
         write_text_atomic(path, "new", force=True)
-    assert str(caught.value).startswith(str(path))
+    assert str(caught.value).startswith(quote(path))
     assert path.read_text() == "precious"
     assert list(tmp_path.iterdir()) == [path]
 
@@ -66,7 +67,7 @@ def test_check_writable_refuses_a_missing_folder(tmp_path):
     path = tmp_path / "nowhere" / "out.txt"
     with pytest.raises(PcaBlendError, match="does not exist") as caught:
         check_writable(path, force=True)
-    assert str(caught.value).startswith(str(path))
+    assert str(caught.value).startswith(quote(path))
 
 
 def test_check_writable_refuses_a_file_as_folder(tmp_path):
@@ -105,7 +106,9 @@ def test_staged_outputs_replace_their_targets_together_and_leave_no_temporary_fi
     with staged_outputs() as staged:
         staged.write_text(report, "new")
         fresh = Path(staged.fresh_path(scene))
-        assert fresh.parent == tmp_path and fresh.name.startswith(".") and fresh.name.endswith(".blend")
+        # In a private folder beside the target, under the target's own name.
+        assert fresh.parent.parent == tmp_path and fresh.parent.name.startswith(f".pca_blend-{os.getpid()}-")
+        assert fresh.name == "scene.blend" and (fresh.parent.stat().st_mode & 0o777) == 0o700
         assert not fresh.exists()  # so a writer such as Blender makes no backup of it
         fresh.write_text("saved")
         assert report.read_text() == "old"  # nothing replaced before the block ends

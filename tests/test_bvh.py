@@ -282,7 +282,7 @@ def test_write_refuses_an_existing_file_and_leaves_it_untouched(tmp_path):
     path.write_text("precious")
     with pytest.raises(PcaBlendError, match="force") as caught:
         write_bvh(parse_bvh(SMALL), path)
-    assert str(caught.value).startswith(str(path))
+    assert str(caught.value).startswith(f"'{path}'")  # the writer quotes the names it gives
     assert path.read_text() == "precious"
     assert sorted(tmp_path.iterdir()) == [path]
 

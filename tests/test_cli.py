@@ -124,7 +124,7 @@ def test_a_malformed_bvh_is_bad_input_naming_file_and_line(samples, tmp_path):
     broken = tmp_path / "broken.bvh"
     broken.write_text(samples[1].read_text().replace("OFFSET", "OFSET", 3))
     result = run_command(full_args((samples[0], broken), tmp_path), tmp_path)
-    assert_bad_input(result, tmp_path, "broken.bvh:")
+    assert_bad_input(result, tmp_path, "broken.bvh':")
 
 
 def test_a_truncated_bvh_is_bad_input(samples, tmp_path):
@@ -308,7 +308,7 @@ def test_a_failing_importer_is_silenced_but_its_error_reaches_the_message(empty_
     with pytest.raises(PcaBlendError) as caught:
         pipeline.import_bvh(empty_blender.context, str(path), clip)
     first_line = str(caught.value).splitlines()[0]
-    assert first_line.startswith(f"{path}: Blender's BVH importer failed: KeyError"), first_line
+    assert first_line.startswith(f"'{path}': Blender's BVH importer failed: KeyError"), first_line
     assert "Traceback" not in str(caught.value)
     os.write(1, b"out after\n")
     os.write(2, b"err after\n")
@@ -325,7 +325,7 @@ def test_a_failed_save_names_the_output_and_blenders_reason(empty_blender, tmp_p
     with pytest.raises(PcaBlendError) as caught:
         pipeline.save_blend_copy(str(target), named="OUT.blend")
     message = str(caught.value)
-    assert message.startswith("OUT.blend: cannot save: Cannot open file") and str(target) in message, message
+    assert message.startswith("'OUT.blend': cannot save: Cannot open file") and str(target) in message, message
     assert capfd.readouterr() == ("", "")
     assert not target.parent.exists()
 

@@ -158,7 +158,7 @@ def test_importing_a_damaged_file_as_a_fails_naming_it_and_adds_nothing(scene, s
 def test_a_failed_import_keeps_the_pair_imported_before(imported, samples, tmp_path, bpy_module):
     path = _damaged(samples, tmp_path, "damaged.bvh", DAMAGE["junk token"])
     assert_fails_and_changes_nothing(bpy_module, imported, bpy_module.ops.pca_blend.import_pair,
-                                     "damaged.bvh:.*expected a finite number, found '1.2.3'",
+                                     "damaged.bvh':.*expected a finite number, found '1.2.3'",
                                      filepath_a=str(samples[0]), filepath_b=path)
     assert imported.filepath_b == str(samples[1])
 
@@ -373,7 +373,7 @@ def test_an_export_that_fails_while_writing_keeps_the_old_file_and_leaves_no_tem
 
     monkeypatch.setattr(atomic.os, "fsync", disk_full)
     assert_fails_and_changes_nothing(bpy_module, baked, bpy_module.ops.pca_blend.export_bvh,
-                                     "out.bvh: cannot write: No space left on device",
+                                     "out.bvh': cannot write: No space left on device",
                                      filepath=str(path), overwrite=True)
     assert _folder_listing(tmp_path) == [("out.bvh", b"mine")]
 

@@ -10,18 +10,23 @@ import contextlib
 import ctypes
 import os
 import sys
-import tempfile
 from typing import Iterator
 
 import bpy
+import numpy as np
 
+from ..core.io import temporaries
+from ..core.io.atomic import write_new_file
 from ..core.io.bvh import format_bvh, read_bvh, write_bvh
+from ..core.io.inputs import check_input_file
+from ..core.io.messages import QuotedPath, blender_text, quote
 from ..core.motion.clip import Clip, check_frame_time
 from ..core.errors import PcaBlendError
 from ..core.motion.skeletons import check_same_layout
 from . import channels
 
 MAX_NAME_BYTES = 63  # Blender truncates longer data-block and bone names
+_MAX_FILE_NAME_BYTES = 255  # of the importer's copy, whose name Blender gives the armature
 
 # The data-block collections an import or bake can add to.
 _GUARDED = ("objects", "armatures", "actions")
@@ -115,7 +120,7 @@ def save_blend_copy(filepath: str, *, named: str | None = None) -> None:
         try:
             bpy.ops.wm.save_as_mainfile(filepath=filepath, copy=True)
         except RuntimeError as error:  # Blender's own report of a failed save
-            raise PcaBlendError(f"{named or filepath}: cannot save: {blender_error_text(error)}") from None
+            raise PcaBlendError(f"{quote(named or filepath)}: cannot save: {blender_error_text(error)}") from None
 
 
 def check_importable(clip: Clip) -> None:
@@ -123,23 +128,39 @@ def check_importable(clip: Clip) -> None:
     for joint in clip.skeleton.joints:
         if len(joint.rotation_order) not in (0, 3):
             raise PcaBlendError(
-                f"{clip.source}: joint '{joint.name}' has {len(joint.rotation_order)} rotation channels; "
+                f"{clip.source}: joint {quote(joint.name)} has {len(joint.rotation_order)} rotation channels; "
                 "Blender's BVH importer needs 0 or 3"
             )
         if len(joint.name.encode("utf-8")) > MAX_NAME_BYTES:
             raise PcaBlendError(
-                f"{clip.source}: joint name '{joint.name}' is longer than Blender's {MAX_NAME_BYTES} bytes"
+                f"{clip.source}: joint name {quote(joint.name)} is longer than Blender's {MAX_NAME_BYTES} bytes"
             )
 
 
 def read_checked(filepath: str) -> Clip:
-    """Read a BVH file with the strict core reader (Blender's importer would only raise tracebacks)."""
-    clip = read_bvh(filepath)
+    """Read a BVH file with the strict core reader (Blender's importer would only raise tracebacks).
+
+    Only a regular file of at most 2 GiB is read (`check_input_file`). The clip's ``source`` is
+    the path as messages show it (quoted, one line), its ``name`` the file's stem as valid UTF-8.
+    """
+    check_input_file(filepath)
+    clip = read_bvh(QuotedPath(filepath))  # the reader's messages name the file quoted
+    clip = clip.with_motion(clip.motion, name=blender_text(clip.name), source=quote(filepath))
     check_frame_time(clip)
     check_importable(clip)
     if clip.frame_count == 0:
-        raise PcaBlendError(f"{filepath}: the MOTION section has no frames")
+        raise PcaBlendError(f"{quote(filepath)}: the MOTION section has no frames")
     return clip
+
+
+def _copy_name(filepath: str) -> str:
+    """The file's own name as valid UTF-8 (Blender's strings are), short enough for any file system."""
+    name = blender_text(os.path.basename(filepath))
+    if len(name.encode("utf-8")) <= _MAX_FILE_NAME_BYTES:
+        return name
+    stem, extension = os.path.splitext(name)
+    room = _MAX_FILE_NAME_BYTES - len(extension.encode("utf-8"))
+    return stem.encode("utf-8")[:room].decode("utf-8", "ignore") + extension
 
 
 @contextlib.contextmanager
@@ -151,11 +172,15 @@ def _importable_copy(filepath: str, clip: Clip) -> Iterator[str]:
     '{' on the JOINT line, a hierarchy on one line. It gets this canonical copy instead; the
     name is kept because the importer names the armature and action after the file.
     """
-    with tempfile.TemporaryDirectory(prefix="pca_blend_import_") as folder:
-        copy = os.path.join(folder, os.path.basename(filepath))
-        with open(copy, "w", encoding="utf-8", newline="") as stream:
-            stream.write(format_bvh(clip))
+    text = format_bvh(clip)
+    # A private folder named with this process's id: a signal or the next run removes it.
+    folder = temporaries.make_import_folder()
+    try:
+        copy = os.path.join(folder, _copy_name(filepath))
+        write_new_file(copy, text.encode("utf-8"), name=filepath)
         yield copy
+    finally:
+        temporaries.remove(folder)
 
 
 def import_bvh(context: bpy.types.Context, filepath: str, clip: Clip | None = None) -> bpy.types.Object:
@@ -168,17 +193,18 @@ def import_bvh(context: bpy.types.Context, filepath: str, clip: Clip | None = No
                 result = bpy.ops.import_anim.bvh(filepath=path, rotate_mode='NATIVE')
         except Exception as error:  # the importer has no errors of its own, only tracebacks
             raise PcaBlendError(
-                f"{filepath}: Blender's BVH importer failed: {blender_error_text(error)}") from error
+                f"{quote(filepath)}: Blender's BVH importer failed: {blender_error_text(error)}") from error
         created = [o for o in bpy.data.objects if o not in before and o.type == 'ARMATURE']
         if 'FINISHED' not in result or len(created) != 1:
-            raise PcaBlendError(f"{filepath}: Blender's BVH importer did not create an armature")
+            raise PcaBlendError(f"{quote(filepath)}: Blender's BVH importer did not create an armature")
         obj = created[0]
         if len(obj.data.bones) != len(clip.skeleton.joints):
             raise PcaBlendError(
-                f"{filepath}: Blender's BVH importer made {len(obj.data.bones)} bones "
+                f"{quote(filepath)}: Blender's BVH importer made {len(obj.data.bones)} bones "
                 f"for {len(clip.skeleton.joints)} joints"
             )
-        channels.store_skeleton(obj, clip)
+        # Blender keeps the path (as valid UTF-8) to name the clip when it is extracted again.
+        channels.store_skeleton(obj, clip.with_motion(clip.motion, source=blender_text(filepath)))
         return obj
 
 
@@ -187,15 +213,15 @@ def import_bvh_pair(
 ) -> tuple[bpy.types.Object, bpy.types.Object]:
     """Import clips A and B; the scene takes the base clip's frame rate and both clips' range."""
     progress = progress or (lambda fraction, text: None)
-    progress(0.0, f"read {os.path.basename(path_a)}")
+    progress(0.0, f"read {quote(os.path.basename(path_a))}")
     clip_a = read_checked(path_a)
-    progress(0.1, f"read {os.path.basename(path_b)}")
+    progress(0.1, f"read {quote(os.path.basename(path_b))}")
     clip_b = read_checked(path_b)
     check_same_layout(clip_a, clip_b)
     with nothing_left_on_failure():
-        progress(0.2, f"import {os.path.basename(path_a)}")
+        progress(0.2, f"import {quote(os.path.basename(path_a))}")
         obj_a = import_bvh(context, path_a, clip_a)
-        progress(0.6, f"import {os.path.basename(path_b)}")
+        progress(0.6, f"import {quote(os.path.basename(path_b))}")
         obj_b = import_bvh(context, path_b, clip_b)
     set_scene_timing(context.scene, clip_a if base == "a" else clip_b, max(clip_a.frame_count, clip_b.frame_count))
     progress(1.0, "imported")
@@ -212,15 +238,28 @@ def set_scene_timing(scene: bpy.types.Scene, clip: Clip, frame_count: int) -> No
 
 
 def extract_clip(obj: bpy.types.Object) -> Clip:
-    """The armature's action as a core clip, named after the file it came from."""
+    """The armature's action as a core clip, named after the file it came from; its source is
+    that file as messages show it (quoted)."""
     source = obj.get(channels.SOURCE_PROPERTY, "")
     name = os.path.splitext(os.path.basename(source))[0] if source else obj.name
-    clip = channels.read_clip(obj, name=name)
-    return clip.with_motion(clip.motion, source=source or obj.name)
+    clip = channels.read_clip(obj, name=blender_text(name))
+    return clip.with_motion(clip.motion, source=quote(source or obj.name))
 
 
 RESULT_PROPERTY = "pca_blend_result_of"  # on a baked result: the name of the base armature it copies
 COMPARE_DELTA_PROPERTY = "pca_blend_delta_location"  # the user's own delta, kept while comparing
+
+
+def check_bakeable(clip: Clip) -> None:
+    """Refuse a clip with values that are not finite numbers (a recipe such as "1e300*A"
+    overflows): Blender would key them and every later step would see NaN."""
+    finite = np.isfinite(clip.motion)
+    if finite.all():
+        return
+    frame, column = (int(i) for i in np.argwhere(~finite)[0])
+    raise PcaBlendError(
+        f"the blend {quote(clip.name)} is not a motion: {clip.skeleton.channel_labels()[column]} at frame "
+        f"{frame} (counting from 0) is not a finite number; the recipe's weights are too large")
 
 
 def bake_result(context: bpy.types.Context, base_obj: bpy.types.Object, clip: Clip) -> bpy.types.Object:
@@ -229,11 +268,13 @@ def bake_result(context: bpy.types.Context, base_obj: bpy.types.Object, clip: Cl
     The source armatures and their actions are left untouched. What a comparison did to the
     base (bone colours, drawing in front, a side-by-side offset) is not copied along.
     """
+    check_bakeable(clip)
     with nothing_left_on_failure():
         obj = base_obj.copy()  # shares the base's action until a new one is assigned below
         obj.data = base_obj.data.copy()
-        obj.name = clip.name
-        obj.data.name = clip.name
+        name = blender_text(clip.name)  # Blender's names are UTF-8
+        obj.name = name
+        obj.data.name = name
         if channels.SOURCE_PROPERTY in obj:
             del obj[channels.SOURCE_PROPERTY]
         if COMPARE_DELTA_PROPERTY in obj:
@@ -244,7 +285,7 @@ def bake_result(context: bpy.types.Context, base_obj: bpy.types.Object, clip: Cl
             pose_bone.color.palette = 'DEFAULT'
         obj[RESULT_PROPERTY] = base_obj.name
         context.collection.objects.link(obj)
-        channels.write_clip(obj, clip, clip.name)
+        channels.write_clip(obj, clip, name)
         return obj
 
 
@@ -264,8 +305,8 @@ def is_result_of(obj: bpy.types.Object | None, base_obj: bpy.types.Object, scene
 
 def rebake_in_place(obj: bpy.types.Object, clip: Clip) -> None:
     """Key the clip again into the result armature's own action (Live): no new data-blocks."""
-    channels.write_clip(obj, clip, clip.name, in_place=True)
-    obj.name = clip.name
+    channels.write_clip(obj, clip, blender_text(clip.name), in_place=True)
+    obj.name = blender_text(clip.name)
 
 
 def export_bvh(obj: bpy.types.Object, filepath: str, *, force: bool = False) -> Clip:
