@@ -162,10 +162,6 @@ def _check_room(args, clip_a, clip_b) -> None:
 
 def run(args, progress=None) -> dict:
     """The pipeline: read, import, extract, analyze, bake, write. Returns the report."""
-    import bpy  # the batch command drives Blender itself
-
-    from .blender import pipeline
-
     progress = progress or StderrProgress()
     timings: dict[str, float] = {}
     clock = time.perf_counter()
@@ -182,8 +178,12 @@ def run(args, progress=None) -> dict:
         timings[name] = timings.get(name, 0.0) + now - clock
         clock = now
 
-    _check_request(args)
+    _check_request(args)  # before Blender loads: a refusal takes a moment, not seconds
     recipe = parse_recipe(args.recipe)
+
+    import bpy  # the batch command drives Blender itself
+
+    from .blender import pipeline
 
     stage("read", 0.0)
     clip_a = pipeline.read_checked(args.clip_a)
@@ -253,7 +253,7 @@ def run(args, progress=None) -> dict:
     if args.preview:
         outputs["preview"] = os.path.abspath(args.preview)
     with staged_outputs() as staged:
-        pipeline.export_bvh(result_obj, staged.fresh_path(outputs["bvh"]), force=True)
+        staged.write_text(outputs["bvh"], pipeline.bvh_text(result_obj))
         if args.save_blend:
             pipeline.save_blend_copy(staged.fresh_path(outputs["blend"]), named=outputs["blend"])
         done("write")
@@ -295,7 +295,8 @@ def _quiet_numerics():
 def main(argv: list[str] | None = None) -> int:
     """Entry point; `argv` excludes the program name."""
     argv = sys.argv[1:] if argv is None else argv
-    with interrupts.ending_cleanly(), temporaries.recording_written(), _quiet_numerics():
+    with interrupts.ending_cleanly(), temporaries.recording_written(), _quiet_numerics(), \
+            temporaries.blender_temporary_folder():
         try:
             args = build_parser().parse_args(argv)
             run(args)

@@ -11,6 +11,7 @@ from bpy.props import BoolProperty, EnumProperty, IntProperty, StringProperty
 from bpy_extras.io_utils import ExportHelper
 
 from ..core.errors import PcaBlendError
+from ..core.io.messages import cut_message, quote
 from . import properties
 
 _STORED_LAYOUT = "pca_blend_skeleton"  # channels.SKELETON_PROPERTY, without importing it here
@@ -54,20 +55,22 @@ class _Progress:
 
 
 def _run(operator, context, work) -> set[str]:
-    """Run `work(progress)`; bad input becomes an error report instead of a traceback."""
+    """Run `work(progress)`; bad input becomes an error report (at most 300 characters, as in
+    the batch command) instead of a traceback."""
     try:
         with _Progress(context) as progress:
             message = work(progress)
     except PcaBlendError as error:
-        operator.report({'ERROR'}, str(error))
+        operator.report({'ERROR'}, cut_message(str(error)))
         return {'CANCELLED'}
     except OSError as error:
-        operator.report({'ERROR'}, f"{error.filename or ''}: {error.strerror or error}")
+        reason = error.strerror or str(error) or type(error).__name__
+        operator.report({'ERROR'}, cut_message(f"{quote(error.filename)}: {reason}" if error.filename else reason))
         return {'CANCELLED'}
     except Exception as error:  # a bug of ours: a report in the UI, the traceback on the console
         traceback.print_exc()
-        operator.report({'ERROR'}, f"PCA Blend failed unexpectedly ({type(error).__name__}: {error}); "
-                                   "please report this")
+        operator.report({'ERROR'}, cut_message(f"PCA Blend failed unexpectedly ({type(error).__name__}: {error}); "
+                                               "please report this"))
         return {'CANCELLED'}
     if message:
         operator.report({'INFO'}, message)
@@ -104,6 +107,8 @@ class PCABLEND_OT_import_pair(bpy.types.Operator):
         from . import pipeline
 
         settings = _settings(context)
+        # Each file is checked before it is read (pipeline.read_checked): a FIFO or a device
+        # such as /dev/zero is refused from its status, never opened to wait or read for ever.
         path_a = bpy.path.abspath(self.filepath_a or settings.filepath_a)
         path_b = bpy.path.abspath(self.filepath_b or settings.filepath_b)
         if not path_a or not path_b:

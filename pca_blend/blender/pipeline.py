@@ -309,6 +309,12 @@ def rebake_in_place(obj: bpy.types.Object, clip: Clip) -> None:
     obj.name = blender_text(clip.name)
 
 
+def bvh_text(obj: bpy.types.Object) -> str:
+    """The armature's action as BVH text, re-extracted (so later edits count), in the layout
+    and axes of the file it came from."""
+    return format_bvh(channels.read_clip(obj, name=obj.name))
+
+
 def export_bvh(obj: bpy.types.Object, filepath: str, *, force: bool = False) -> Clip:
     """Re-extract the armature's action (so later edits count) and write it with the core writer."""
     clip = channels.read_clip(obj, name=obj.name)

@@ -7,6 +7,7 @@ from bpy.props import (
 
 from ..core.method import analysis
 from ..core.cleanup.steps import DEFAULT_CLAMP_DEG
+from ..core.io.inputs import MAX_FRAMES
 from ..core.method.pair import DEFAULT_ALIGN
 from ..core.method.spaces import DEFAULT_SPACE
 from ..core.method.recipes import PRESETS, PRESET_DESCRIPTIONS
@@ -94,9 +95,9 @@ class PCABLEND_PG_settings(bpy.types.PropertyGroup):
                     "(off: blend the headings too, as the paper does)",
     )
     frame_count: IntProperty(
-        name="Frames", min=0, default=0,
+        name="Frames", min=0, max=MAX_FRAMES, default=0,
         description="Frame count of the analysis, per cycle when aligning gait cycles "
-                    "(0: the base clip's own, or 60 per cycle)",
+                    f"(0: the base clip's own, or 60 per cycle; at most {MAX_FRAMES:,})",
     )
     foot_lock: BoolProperty(
         name="Lock feet", default=True,

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 import signal
 import sys
 import threading
@@ -42,8 +43,18 @@ def message(signum: int) -> str:
     return f"pca_blend: interrupted ({name}): nothing written"
 
 
+def _remove_blender_session_folder() -> None:
+    """Blender's own temporary folder, which it removes only when it exits normally."""
+    bpy = sys.modules.get("bpy")
+    with contextlib.suppress(Exception):
+        folder = os.path.normpath(bpy.app.tempdir)
+        if os.path.basename(folder).startswith("blender_"):
+            shutil.rmtree(folder, ignore_errors=True)
+
+
 def _end(signum: int) -> None:
     temporaries.remove_all()
+    _remove_blender_session_folder()
     line = (message(signum) + "\n").encode("utf-8", "backslashreplace")
     with contextlib.suppress(OSError, ValueError):
         sys.stderr.flush()

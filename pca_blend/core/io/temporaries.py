@@ -2,8 +2,9 @@
 the run ends.
 
 Every temporary path of pca_blend carries the process id in its name: ``.pca_blend-<pid>-<random>.tmp``
-beside an output (a private folder the outputs are staged in) and ``pca_blend_import_<pid>_<random>``
-in the temporary folder (the importer's copies). While the run lives, each is registered here,
+beside an output (a private folder the outputs are staged in), ``pca_blend_import_<pid>_<random>``
+in the temporary folder (the importer's copies) and ``pca_blend_run_<pid>_<random>`` there (the
+batch command's folder for Blender's own temporary files). While the run lives, each is registered here,
 so a signal handler can remove them all (`remove_all`). A run killed with SIGKILL cannot
 clean up; the next run that stages files in the same folder removes the temporary paths of
 processes that no longer exist (`remove_stale`), never those of a live run.
@@ -21,7 +22,8 @@ from collections.abc import Iterator
 
 OUTPUT_PREFIX = ".pca_blend-"  # beside the outputs: hidden, like an editor's swap file
 IMPORT_PREFIX = "pca_blend_import_"  # in the temporary folder
-_STALE = re.compile(r"(?:\.pca_blend-(\d+)-|pca_blend_import_(\d+)_)")
+RUN_PREFIX = "pca_blend_run_"  # in the temporary folder
+_STALE = re.compile(r"(?:\.pca_blend-|pca_blend_import_|pca_blend_run_)(\d+)[-_]")
 
 _live: list[str] = []  # this process's temporary paths, newest last
 _written: list[str] = []  # outputs this process put in place
@@ -57,6 +59,27 @@ def make_import_folder() -> str:
     folder = tempfile.gettempdir()
     remove_stale(folder)
     return make_private_folder(folder, prefix=IMPORT_PREFIX, separator="_", suffix="")
+
+
+@contextlib.contextmanager
+def blender_temporary_folder() -> Iterator[None]:
+    """Inside the block, Blender (when it loads in it) keeps its session files in a private
+    folder of this run, ``pca_blend_run_<pid>_<random>`` in the temporary folder: Blender
+    names its own folder without a process id, so a killed run's could not be told from a
+    live one's. The folder goes at the end of the block and on a signal."""
+    folder = tempfile.gettempdir()  # read (and kept by tempfile) before TMPDIR changes below
+    remove_stale(folder)
+    run_folder = make_private_folder(folder, prefix=RUN_PREFIX, separator="_", suffix="")
+    saved = os.environ.get("TMPDIR")
+    os.environ["TMPDIR"] = run_folder
+    try:
+        yield
+    finally:
+        if saved is None:
+            os.environ.pop("TMPDIR", None)
+        else:
+            os.environ["TMPDIR"] = saved
+        remove(run_folder)
 
 
 def _forget(path: str) -> None:
@@ -131,7 +154,7 @@ def stale_entries(folder: str) -> list[str]:
     stale = []
     for name in entries:
         match = _STALE.match(name)
-        if match and not _alive(int(match.group(1) or match.group(2))):
+        if match and not _alive(int(match.group(1))):
             stale.append(os.path.join(folder, name))
     return stale
 
