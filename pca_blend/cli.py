@@ -45,7 +45,7 @@ EXIT_BAD_INPUT = 2
 
 # Generous sizes of the outputs, for the free-space check before any work: a BVH value takes
 # at most about 20 characters (measured: 15.6 on the CMU pair); a .blend keeps three actions
-# of keys (measured: about 60 bytes a key); the report and the picture stay small.
+# of keys (measured: 9 bytes a key on the CMU pair); the report and the picture stay small.
 _BVH_BYTES_PER_VALUE = 26
 _BLEND_BYTES_PER_KEY = 150
 _FIXED_BYTES = {"bvh": 1 << 20, "blend": 8 << 20, "report": 4 << 20, "preview": 8 << 20}

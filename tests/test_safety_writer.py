@@ -8,7 +8,6 @@ import re
 import stat
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
@@ -69,6 +68,7 @@ def test_the_blend_file_is_saved_only_into_a_staged_name():
     assert calls == ["staged.fresh_path(outputs['blend'])"]
 
 
+@pytest.mark.blender
 def test_links_planted_at_the_old_predictable_names_are_never_written_through(tmp_path):
     work = Workspace(tmp_path)
     victim = tmp_path / "victim.txt"
@@ -150,7 +150,6 @@ def test_stale_temporaries_of_dead_runs_go_and_a_live_runs_stay(tmp_path):
 def test_a_signal_while_outputs_are_put_in_place_waits_until_all_are(tmp_path):
     code = f"""
 import os, signal
-from pathlib import Path
 from pca_blend.core.io import interrupts
 from pca_blend.core.io.atomic import staged_outputs
 interrupts.install()

@@ -305,6 +305,7 @@ def is_result_of(obj: bpy.types.Object | None, base_obj: bpy.types.Object, scene
 
 def rebake_in_place(obj: bpy.types.Object, clip: Clip) -> None:
     """Key the clip again into the result armature's own action (Live): no new data-blocks."""
+    check_bakeable(clip)
     channels.write_clip(obj, clip, blender_text(clip.name), in_place=True)
     obj.name = blender_text(clip.name)
 

@@ -9,7 +9,6 @@ most `MAX_FRAMES` frames (README, "Safety").
 from __future__ import annotations
 
 import os
-import stat
 
 from ..errors import PcaBlendError
 from .messages import file_kind, quote
