@@ -197,3 +197,13 @@ def test_the_start_walk_stop_pair_is_paired_forwards_in_time(mocap):
         pair = prepare_pair(a, b, base=base, align="cycle")
         assert pair.pairing.mode == "cycle"
         assert np.all(np.diff(pair.pairing.other_times) >= -1e-12)
+
+
+def test_cycle_mode_holds_the_analysis_to_its_frame_bound_with_the_most_central_cycles(walks):
+    from pca_blend.core.align.modes import MAX_ANALYSIS_FRAMES
+
+    a, b = walks  # three or more whole cycles each
+    per_cycle = MAX_ANALYSIS_FRAMES // 2
+    pair = prepare_pair(a, b, align="cycle", frame_count=per_cycle)
+    assert pair.fit_a.shape[0] == 2 * per_cycle <= MAX_ANALYSIS_FRAMES
+    assert any("most central" in warning for warning in pair.pairing.warnings)

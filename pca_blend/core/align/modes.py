@@ -26,6 +26,8 @@ from ..errors import PcaBlendError
 
 ALIGN_MODES = ("resample", "cycle", "dtw")
 CYCLE_FRAMES = 60  # the paper time-normalises each gait cycle to 60 frames
+# Frames per clip the analysis may hold (README, "Safety"): memory and time grow with them.
+MAX_ANALYSIS_FRAMES = 100_000
 
 
 @dataclass(frozen=True)
@@ -195,6 +197,12 @@ def align_cycle(a: Timeline, b: Timeline, base: str, frame_count: int | None) ->
     # METHOD.md: both clips enter the analysis with one frame count, so each gives as many
     # cycles as the other has (its most central ones).
     used = min(cycles_a.count, cycles_b.count)
+    warnings = ()
+    if used * frames_per_cycle > MAX_ANALYSIS_FRAMES:  # the most central cycles that fit
+        fitting = max(1, MAX_ANALYSIS_FRAMES // frames_per_cycle)
+        warnings = (f"{used} cycles of {frames_per_cycle:,} frames would pass the analysis' {MAX_ANALYSIS_FRAMES:,} "
+                    f"frames: the {fitting} most central are used",)
+        used = fitting
     base_clip, other_clip = _ordered(base, a, b)
     base_cycles, other_cycles = _ordered(base, cycles_a, cycles_b)
     other_positions = _paired_positions(base_cycles, base_clip.frame_count, other_cycles, other_clip.frame_count,
@@ -212,7 +220,7 @@ def align_cycle(a: Timeline, b: Timeline, base: str, frame_count: int | None) ->
         _normalised_cycles(_central_cycles(cycles_a.boundaries, used), frames_per_cycle),
         _normalised_cycles(_central_cycles(cycles_b.boundaries, used), frames_per_cycle),
         other_positions, _seconds(other_positions, other_clip, other_cycles.cyclic),
-        cyclic_a=bool(cycles_a.cyclic), cyclic_b=bool(cycles_b.cyclic), details=details,
+        cyclic_a=bool(cycles_a.cyclic), cyclic_b=bool(cycles_b.cyclic), warnings=warnings, details=details,
     )
 
 

@@ -12,11 +12,13 @@ import os
 
 from ..errors import PcaBlendError
 from .messages import file_kind, quote
+from ..align.modes import MAX_ANALYSIS_FRAMES
 
 MAX_INPUT_BYTES = 2 * 1024**3  # 2 GiB: ten times the longest capture take; the reader holds a file in memory
 # The largest frame count of the analysis: memory and time grow linearly with it (about 2.4 GB
 # and 30 s at this bound for a 31-joint skeleton); 100,000 frames are 55 minutes at 30 fps.
-MAX_FRAMES = 100_000
+# Gait-cycle alignment holds its cycles to the same total (align.modes).
+MAX_FRAMES = MAX_ANALYSIS_FRAMES
 
 _SNIFF_BYTES = 64 * 1024
 _UTF16_MARKS = (b"\xff\xfe", b"\xfe\xff")
