@@ -10,16 +10,20 @@ layout and rotation orders as they are and writes the degrees back.
 
 from __future__ import annotations
 
+import codecs
 import itertools
 import math
 import os
 import re
+from collections.abc import Iterator
 from pathlib import Path
+from typing import BinaryIO
 
 import numpy as np
 
 from ..io.atomic import write_text_atomic
-from ..motion.clip import POSITION_CHANNELS, ROTATION_CHANNELS, Clip, Joint, Skeleton
+from ..motion.clip import JOINTS_NOTE, MAX_JOINT_DEPTH, MAX_JOINTS, POSITION_CHANNELS, ROTATION_CHANNELS, Clip, \
+    Joint, Skeleton
 from ..errors import PcaBlendError
 
 # Canonical spelling of every channel name, keyed by its lower-case form.
@@ -39,36 +43,43 @@ _ROTATION_FORMAT = "%.12g"
 # 3.4e38 (bones collapse, keys turn into inf): a larger number is noise, not motion capture.
 MAX_MAGNITUDE = 1e6
 _OUT_OF_RANGE = f"is out of range (BVH values must lie within ±{MAX_MAGNITUDE:,.0f})"
+# The file is read in chunks of this size, and the motion converted in blocks of about this
+# many values: memory stays near the size of the motion itself.
+_CHUNK_BYTES = 1 << 20
+_BLOCK_VALUES = 1 << 18
+# The longest line read: a frame line of MAX_JOINTS joints, 6 channels each, of 25-character
+# numbers takes 300,000; a longer one is binary data or a file without line ends.
+MAX_LINE_CHARACTERS = 16 << 20
 
 
 def read_bvh(path: str | os.PathLike) -> Clip:
     """Read a BVH file into a Clip named after the file's stem.
 
     Raises PcaBlendError, starting with the path (and the line for parse errors), when the
-    file is missing, unreadable or malformed.
+    file is missing, unreadable or malformed. The file is read in chunks as the parser
+    needs it, so a file that is not BVH (zeros, binary data, a hierarchy past the limits)
+    is refused after its first chunk or its hierarchy, without reading the rest.
     """
     try:
-        # Universal newlines: CRLF, CR and mixed line ends all become "\n"; utf-8-sig drops a BOM.
-        with open(path, encoding="utf-8-sig", newline=None) as handle:
-            text = handle.read()
+        handle = open(path, "rb")
     except FileNotFoundError as error:
         raise PcaBlendError(f"{path}: no such file") from error
     except IsADirectoryError as error:
         raise PcaBlendError(f"{path}: is a folder, not a BVH file") from error
-    except UnicodeDecodeError as error:
-        if error.object[:2] in (b"\xff\xfe", b"\xfe\xff"):  # the byte order mark of UTF-16
-            raise PcaBlendError(f"{path}: the file is UTF-16; save it as UTF-8") from error
-        raise PcaBlendError(f"{path}: not a text file (bad byte at offset {error.start})") from error
     except OSError as error:
         raise PcaBlendError(f"{path}: cannot read: {error.strerror or error}") from error
-    if "\x00" in text:  # e.g. UTF-16 without a BOM, which decodes as UTF-8 with a NUL per letter
-        raise PcaBlendError(f"{path}: not a text file (it holds NUL characters; save UTF-16 files as UTF-8)")
-    return parse_bvh(text, source=str(path), name=Path(path).stem)
+    with handle:
+        lines = _lines(_decoded_chunks(handle, str(path)), str(path))
+        return _parse(lines, source=str(path), name=Path(path).stem)
 
 
 def parse_bvh(text: str, source: str = "<text>", name: str = "clip") -> Clip:
     """Parse the text of a BVH file; ``source`` starts every error message."""
     lines = text.lstrip("\ufeff").replace("\r\n", "\n").replace("\r", "\n").split("\n")
+    return _parse(iter(lines), source, name)
+
+
+def _parse(lines: Iterator[str], source: str, name: str) -> Clip:
     tokens = _Tokens(lines, source)
     skeleton = _parse_hierarchy(tokens)
     frame_count, frame_time = _parse_motion_header(tokens)
@@ -131,11 +142,71 @@ def write_bvh(clip: Clip, path: str | os.PathLike, *, force: bool = False) -> No
 # --- reading -----------------------------------------------------------------------------
 
 
-class _Tokens:
-    """Whitespace-separated words of the header, read lazily so that the motion block is
-    left as lines for the fast frame parser; knows the line of the current word."""
+def _decoded_chunks(handle: BinaryIO, path: str) -> Iterator[str]:
+    """The file's text, chunk by chunk, as UTF-8 (a leading byte order mark dropped).
 
-    def __init__(self, lines: list[str], source: str) -> None:
+    Each chunk is checked as it arrives, so that binary data, UTF-16 and NUL characters are
+    refused at the first chunk that holds them rather than after reading the whole file.
+    """
+    decoder = codecs.getincrementaldecoder("utf-8")("strict")
+    offset = 0  # bytes read before the current chunk
+    first = True
+    while True:
+        try:
+            data = handle.read(_CHUNK_BYTES)
+        except OSError as error:
+            raise PcaBlendError(f"{path}: cannot read: {error.strerror or error}") from error
+        if first and data[:2] in (b"\xff\xfe", b"\xfe\xff"):  # the byte order mark of UTF-16
+            raise PcaBlendError(f"{path}: the file is UTF-16; save it as UTF-8")
+        pending = len(decoder.getstate()[0])  # bytes of a character split over two chunks
+        try:
+            text = decoder.decode(data, final=not data)
+        except UnicodeDecodeError as error:
+            at = offset - pending + error.start
+            raise PcaBlendError(f"{path}: not a text file (bad byte at offset {at})") from error
+        first = False
+        if "\x00" in text:  # e.g. UTF-16 without a BOM, which decodes as UTF-8 with a NUL per letter
+            raise PcaBlendError(
+                f"{path}: not a text file (it holds NUL characters; save UTF-16 files as UTF-8)")
+        offset += len(data)
+        if not data:
+            return
+        yield text
+
+
+def _lines(chunks: Iterator[str], source: str) -> Iterator[str]:
+    """The lines of chunked text (CRLF, CR and mixed line ends all end a line), without
+    their line ends; a line longer than MAX_LINE_CHARACTERS is refused."""
+    pending = ""
+    line_number = 1
+    at_start = True
+    for chunk in chunks:
+        if at_start:  # as parse_bvh: every byte order mark at the start goes
+            chunk = chunk.lstrip("\ufeff")
+            at_start = not chunk
+        text = pending + chunk
+        # A CR at the end of a chunk may be the first half of a CRLF: decide with the next.
+        held = text.endswith("\r")
+        if held:
+            text = text[:-1]
+        parts = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
+        pending = parts.pop() + ("\r" if held else "")
+        for line in parts:
+            yield line
+            line_number += 1
+        if len(pending) > MAX_LINE_CHARACTERS:
+            raise PcaBlendError(f"{source}:{line_number}: the line is longer than {MAX_LINE_CHARACTERS:,} "
+                                "characters: not a BVH file")
+    pending = pending.replace("\r", "\n")
+    yield from pending.split("\n")
+
+
+class _Tokens:
+    """Whitespace-separated words of the header, read lazily (line by line, as the lines
+    arrive) so that the motion block is left as lines for the fast frame parser; knows the
+    line of the current word."""
+
+    def __init__(self, lines: Iterator[str], source: str) -> None:
         self.lines = lines
         self.source = source
         self.next_row = 0  # index of the first line not split into words yet
@@ -145,13 +216,24 @@ class _Tokens:
 
     def peek(self) -> str | None:
         while self.position >= len(self.words):
-            if self.next_row >= len(self.lines):
+            line = next(self.lines, None)
+            if line is None:
                 return None
-            self.words = self.lines[self.next_row].split()
+            self.words = line.split()
             self.position = 0
             self.next_row += 1
             self.line_number = self.next_row
         return self.words[self.position]
+
+    def word_on_line(self) -> str | None:
+        """The next word if it is on the current line (not consumed), else None."""
+        return self.words[self.position] if self.position < len(self.words) else None
+
+    def remaining_lines(self) -> Iterator[tuple[int, str]]:
+        """(0-based index, text) of each line not split into words yet (consumed)."""
+        for line in self.lines:
+            self.next_row += 1
+            yield self.next_row - 1, line
 
     def next(self) -> str | None:
         word = self.peek()
@@ -229,6 +311,7 @@ def _parse_hierarchy(tokens: _Tokens) -> Skeleton:
         keyword = None if word is None else word.lower()
         current = drafts[open_joints[-1]]
         if keyword == "joint":
+            _check_room(tokens, drafts, open_joints)
             open_joints.append(_parse_joint_head(tokens, drafts, first_line, parent=open_joints[-1]))
         elif keyword == "end":
             _parse_end_site(tokens, current)
@@ -249,6 +332,19 @@ def _parse_hierarchy(tokens: _Tokens) -> Skeleton:
     if skeleton.channel_count == 0:
         raise tokens.error("the hierarchy declares no channels")
     return skeleton
+
+
+def _check_room(tokens: _Tokens, drafts: list[_JointDraft], open_joints: list[int]) -> None:
+    """Refuse a JOINT past the limits on joints and nesting, as soon as its keyword is read."""
+    name = tokens.word_on_line()
+    joint = "a joint" if name is None else f"joint {_describe(name)}"
+    if len(drafts) >= MAX_JOINTS:
+        raise tokens.error(f"{joint} is joint number {len(drafts) + 1:,}: pca_blend reads at most "
+                           f"{MAX_JOINTS:,} joints ({JOINTS_NOTE})")
+    if len(open_joints) >= MAX_JOINT_DEPTH:
+        raise tokens.error(f"{joint} is nested {len(open_joints) + 1} joints deep (in joint "
+                           f"'{drafts[open_joints[-1]].name}'): pca_blend reads hierarchies at most "
+                           f"{MAX_JOINT_DEPTH} joints deep")
 
 
 def _parse_joint_head(
@@ -345,19 +441,25 @@ def _parse_motion_header(tokens: _Tokens) -> tuple[int, float]:
 
 def _parse_frames(tokens: _Tokens, skeleton: Skeleton, frame_count: int) -> np.ndarray:
     """The frame lines after 'Frame Time:' as a (frame_count, channel_count) float64 array,
-    rotations in radians. Blank lines are skipped."""
+    rotations in radians. Blank lines are skipped.
+
+    Lines are converted in blocks of about _BLOCK_VALUES values as they arrive, so the text
+    of the motion never has to be held whole, and a bad line stops the reading there.
+    """
     channel_count = skeleton.channel_count
-    first_row = tokens.next_row  # the header ended on the line before this one
     rows: list[list[str]] = []
     line_numbers: list[int] = []
-    last_line = first_row  # last line holding anything, for the truncation message
-    for row_index in range(first_row, len(tokens.lines)):
-        words = tokens.lines[row_index].split()
+    blocks: list[np.ndarray] = []
+    row_total = 0
+    last_line = tokens.next_row  # last line holding anything, for the truncation message
+    block_rows = max(1, _BLOCK_VALUES // max(channel_count, 1))
+    for row_index, line in tokens.remaining_lines():
+        words = line.split()
         if not words:
             continue
         line_number = row_index + 1
         last_line = line_number
-        if len(rows) == frame_count:
+        if row_total == frame_count:
             raise tokens.error(
                 f"more frame lines than 'Frames: {frame_count}' declares", line_number
             )
@@ -368,20 +470,32 @@ def _parse_frames(tokens: _Tokens, skeleton: Skeleton, frame_count: int) -> np.n
             )
         rows.append(words)
         line_numbers.append(line_number)
-    if len(rows) < frame_count:
-        raise tokens.error(f"truncated: expected {frame_count} frames, found {len(rows)}", last_line)
+        row_total += 1
+        if len(rows) == block_rows:
+            blocks.append(_frame_block(tokens, skeleton, rows, line_numbers))
+            rows, line_numbers = [], []
+    if row_total < frame_count:
+        raise tokens.error(f"truncated: expected {frame_count} frames, found {row_total}", last_line)
+    if rows or not blocks:
+        blocks.append(_frame_block(tokens, skeleton, rows, line_numbers))
+    motion = blocks[0] if len(blocks) == 1 else np.concatenate(blocks)
+    rotation_columns = skeleton.rotation_columns()
+    motion[:, rotation_columns] = np.deg2rad(motion[:, rotation_columns])
+    return motion
 
+
+def _frame_block(tokens: _Tokens, skeleton: Skeleton, rows: list[list[str]], line_numbers: list[int]) -> np.ndarray:
+    """(len(rows), channel_count) the values of some frame lines, each checked to be a
+    finite number in range (else PcaBlendError naming the first bad one)."""
     flat = list(itertools.chain.from_iterable(rows))
     motion = None
-    if _MOTION_CHARACTERS.match(" ".join(tokens.lines[first_row:])):
+    if _MOTION_CHARACTERS.match(" ".join(flat)):
         try:
-            motion = np.array(flat, dtype=np.float64).reshape(frame_count, channel_count)
+            motion = np.array(flat, dtype=np.float64).reshape(len(rows), skeleton.channel_count)
         except ValueError:
             motion = None  # e.g. '1.2.3': found and reported below
     if motion is None or not (np.abs(motion) <= MAX_MAGNITUDE).all():  # also false for NaN
         _raise_bad_value(tokens, skeleton, rows, line_numbers)
-    rotation_columns = skeleton.rotation_columns()
-    motion[:, rotation_columns] = np.deg2rad(motion[:, rotation_columns])
     return motion
 
 

@@ -123,13 +123,14 @@ class Analysis:
 
     def projector_top(self, n: int) -> np.ndarray:
         """P_top = E[:, :n] E[:, :n]^T, (K, K): projection onto the top n components."""
-        basis = self.eigenvectors[:, : self.check_n(n)]
-        return basis @ basis.T
+        n = self.check_n(n)
+        if n <= self.channel_count - n:
+            return _projector(self.eigenvectors[:, :n])
+        return np.eye(self.channel_count) - _projector(self.eigenvectors[:, n:])
 
     def projector_rest(self, n: int) -> np.ndarray:
-        """P_rest = E[:, n:] E[:, n:]^T, (K, K): projection onto components n+1..K."""
-        basis = self.eigenvectors[:, self.check_n(n) :]
-        return basis @ basis.T
+        """P_rest = I - P_top = E[:, n:] E[:, n:]^T, (K, K): projection onto components n+1..K."""
+        return np.eye(self.channel_count) - self.projector_top(n)
 
     def centered(self, motion: np.ndarray) -> np.ndarray:
         """Eq. (8): M - mu, the clip without the mean pose."""
@@ -137,14 +138,21 @@ class Analysis:
 
     def top_centered(self, motion: np.ndarray, n: int) -> np.ndarray:
         """Eq. (5): M_{1~n} - mu = (M - mu) P_top."""
-        basis = self.eigenvectors[:, : self.check_n(n)]
-        # (F, K) @ (K, n) @ (n, K): cheaper than forming the K x K projector for long clips.
-        return (self.centered(motion) @ basis) @ basis.T
+        n = self.check_n(n)
+        centered = self.centered(motion)
+        # Through the smaller of the two bases (a rig's K runs into the thousands), the other
+        # part as the difference, so that top + rest = M - mu holds to rounding for every n.
+        if n <= self.channel_count - n:
+            return _project(centered, self.eigenvectors[:, :n])
+        return centered - _project(centered, self.eigenvectors[:, n:])
 
     def rest_centered(self, motion: np.ndarray, n: int) -> np.ndarray:
-        """Eq. (6): M_{(n+1)~K} - mu = (M - mu) P_rest."""
-        basis = self.eigenvectors[:, self.check_n(n) :]
-        return (self.centered(motion) @ basis) @ basis.T
+        """Eq. (6): M_{(n+1)~K} - mu = (M - mu) P_rest, P_rest = I - P_top."""
+        n = self.check_n(n)
+        centered = self.centered(motion)
+        if n <= self.channel_count - n:
+            return centered - _project(centered, self.eigenvectors[:, :n])
+        return _project(centered, self.eigenvectors[:, n:])
 
     def top(self, motion: np.ndarray, n: int) -> np.ndarray:
         """Eq. (3): M_{1~n} = mu + (M - mu) P_top, rebuilt from the top n components."""
@@ -162,6 +170,41 @@ class Analysis:
                 f"analysis, got shape {array.shape}"
             )
         return array
+
+
+def _projector(basis: np.ndarray) -> np.ndarray:
+    """(K, K) the orthogonal projection onto the span of orthonormal columns."""
+    return basis @ basis.T
+
+
+def _project(centered: np.ndarray, basis: np.ndarray) -> np.ndarray:
+    """Rows projected onto the span of orthonormal columns, (F, K) @ (K, m) @ (m, K): cheaper
+    than forming the K x K projector for long clips."""
+    return (centered @ basis) @ basis.T
+
+
+def orthonormal_completion(leading: np.ndarray) -> np.ndarray:
+    """(K, K) an orthogonal matrix whose first m columns are ``leading`` (K, m), which must
+    have orthonormal columns; the other K - m span their orthogonal complement.
+
+    From the Householder QR of ``leading``, in compact WY form (Q = I - Y T Y^T): one
+    (K, m) x (m, K) product, where asking numpy for the complete Q costs a pass over the
+    K x K matrix per column.
+    """
+    count, width = leading.shape
+    completed = np.eye(count)
+    if width:
+        reflectors, scales = np.linalg.qr(leading, mode="raw")  # reflectors: (m, K), transposed
+        householder = np.tril(reflectors.T[:, :width], -1)
+        householder[np.arange(width), np.arange(width)] = 1.0
+        triangle = np.zeros((width, width))
+        for i in range(width):  # LAPACK's dlarft: the block reflector's triangular factor
+            triangle[i, i] = scales[i]
+            if i:
+                triangle[:i, i] = -scales[i] * (triangle[:i, :i] @ (householder[:, :i].T @ householder[:, i]))
+        completed -= (householder @ triangle) @ householder.T
+    completed[:, :width] = leading
+    return completed
 
 
 def _as_motion(values: np.ndarray, label: str) -> np.ndarray:
@@ -211,11 +254,21 @@ def fit_pca(a: np.ndarray, b: np.ndarray) -> Analysis:
     constant = np.all(stacked == stacked[0], axis=0)
     mean[constant] = stacked[0, constant]
     centered = stacked - mean
-    covariance = centered.T @ centered / (frame_total - 1)
-
-    eigenvalues, eigenvectors = np.linalg.eigh(covariance)  # ascending
-    eigenvalues = eigenvalues[::-1].copy()
-    eigenvectors = eigenvectors[:, ::-1].copy()
+    channel_count = stacked.shape[1]
+    if frame_total < channel_count:
+        # Fewer frames than channels (a big rig): X - mu has rank below N, so the thin SVD
+        # (the eigenvectors of the N x N Gram matrix) gives every non-zero eigenpair at a
+        # cost of N^2 K instead of K^3; the remaining eigenvalues are 0 and their
+        # eigenvectors any orthonormal completion.
+        _, singular, directions = np.linalg.svd(centered, full_matrices=False)
+        eigenvalues = np.zeros(channel_count)
+        eigenvalues[:frame_total] = singular**2 / (frame_total - 1)
+        eigenvectors = orthonormal_completion(directions.T)
+    else:
+        covariance = centered.T @ centered / (frame_total - 1)
+        eigenvalues, eigenvectors = np.linalg.eigh(covariance)  # ascending
+        eigenvalues = eigenvalues[::-1].copy()
+        eigenvectors = eigenvectors[:, ::-1].copy()
     largest = eigenvalues[0]
     # Step 4: tiny (and rounding-negative) eigenvalues count as exactly 0.
     eigenvalues[eigenvalues < ZERO_EIGENVALUE_RATIO * max(largest, 0.0)] = 0.0

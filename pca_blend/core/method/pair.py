@@ -18,7 +18,7 @@ import numpy as np
 from ..align.dtw import rotation_features
 from ..align.modes import ALIGN_MODES, Pairing, Timeline, align as align_frames
 from ..errors import PcaBlendError
-from ..motion.clip import Clip, check_frame_time
+from ..motion.clip import Clip, check_frame_time, check_skeleton_bounds
 from ..gait.contacts import detect_contacts
 from ..gait.cycles import find_cycles
 from ..gait.feet import Foot, find_feet, gait_pair
@@ -117,6 +117,7 @@ class PreparedPair:
 
 def _check_clip(clip: Clip, label: str) -> None:
     where = clip.source or clip.name
+    check_skeleton_bounds(clip.skeleton, f"clip {label} ({where})")
     if clip.frame_count < 2:
         count = clip.frame_count
         raise PcaBlendError(f"clip {label} ({where}) has {count} frame{'' if count == 1 else 's'}; "

@@ -70,16 +70,16 @@ class Recipe:
         unknown = [term for term in self.coefficients if term not in TERMS]
         if unknown:
             raise PcaBlendError(
-                f"recipe {self.name!r}: unknown term {unknown[0]!r}; terms are {', '.join(TERMS)}"
+                f"recipe {_quoted(self.name)}: unknown term {unknown[0]!r}; terms are {', '.join(TERMS)}"
             )
         given = self.coefficients
         weights = {term: float(given[term]) for term in TERMS if term in given}
         if not all(math.isfinite(w) for w in weights.values()):
-            raise PcaBlendError(f"recipe {self.name!r}: every weight must be a finite number")
+            raise PcaBlendError(f"recipe {_quoted(self.name)}: every weight must be a finite number")
         weights = {term: w for term, w in weights.items() if w != 0.0}
         if not weights:
             raise PcaBlendError(
-                f"recipe {self.name!r}: it needs at least one term with a non-zero weight"
+                f"recipe {_quoted(self.name)}: it needs at least one term with a non-zero weight"
             )
         object.__setattr__(self, "coefficients", weights)
 
@@ -106,6 +106,15 @@ _NUMBER = re.compile(r"(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
 # Dots belong to names, so 'B.rst' or 'A.' is one (unknown) name rather than a stray '.'.
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(?:\.[A-Za-z0-9_]*)*")
 _OPERATORS = "+-*()"
+# The longest recipe and the deepest nesting read (a sum of terms takes a few dozen
+# characters and a level or two); each '(' and each sign opens a level. The parser recurses
+# three calls a level, so the limit keeps it far from Python's recursion limit.
+MAX_RECIPE_CHARACTERS = 10_000
+MAX_RECIPE_DEPTH = 100
+# Characters of the recipe shown either side of an error's column, and of a text or a token
+# quoted whole in a message: an error stays within 300 characters whatever the recipe.
+CONTEXT_CHARACTERS = 50
+QUOTED_CHARACTERS = 40
 
 
 @dataclass(frozen=True)
@@ -115,12 +124,31 @@ class _Token:
     column: int  # 1-based position of the first character in the recipe text
 
 
+def _quoted(text: str) -> str:
+    """The text in quotes, or its length and its start when it is long."""
+    if len(text) <= QUOTED_CHARACTERS:
+        return repr(text)
+    return f"of {len(text):,} characters ({text[:QUOTED_CHARACTERS]!r}…)"
+
+
+def _word(text: str) -> str:
+    """A token in quotes, cut when long (a name can run for thousands of characters)."""
+    return repr(text) if len(text) <= QUOTED_CHARACTERS else f"{text[:QUOTED_CHARACTERS]!r}… ({len(text):,} characters)"
+
+
 def _fail(text: str, message: str, column: int) -> PcaBlendError:
-    """An error naming the column, with the text and a caret under the offending character."""
-    shown = "".join(ch if ch == "\t" or not ch.isspace() else " " for ch in text)
+    """An error naming the column, with the text around it and a caret under the offending
+    character (at most CONTEXT_CHARACTERS either side, cut ends marked '…')."""
+    start = max(0, column - 1 - CONTEXT_CHARACTERS)
+    end = min(len(text), column + CONTEXT_CHARACTERS)
+    before = ("…" if start > 0 else "") + text[start : column - 1]
+    window = before + text[column - 1 : end] + ("…" if end < len(text) else "")
+    shown = "".join(ch if ch == "\t" or not ch.isspace() else " " for ch in window)
     # Copy tabs into the caret line so the caret stays under its character.
-    pad = "".join("\t" if ch == "\t" else " " for ch in text[: column - 1])
-    return PcaBlendError(f"recipe {text!r}: {message} at column {column}\n  {shown}\n  {pad}^")
+    pad = "".join("\t" if ch == "\t" else " " for ch in before)
+    # A long text is not repeated in the first line: the window shows where it fails.
+    where = repr(text) if len(text) <= QUOTED_CHARACTERS else f"of {len(text):,} characters"
+    return PcaBlendError(f"recipe {where}: {message} at column {column}\n  {shown}\n  {pad}^")
 
 
 def _tokenize(text: str) -> list[_Token]:
@@ -174,6 +202,7 @@ class _Parser:
         self.text = text
         self.tokens = _tokenize(text)
         self.position = 0
+        self.depth = 0  # levels open: '(' and signs whose operand is being read
 
     def peek(self) -> _Token:
         return self.tokens[self.position]
@@ -192,7 +221,7 @@ class _Parser:
         if token.kind != "end":
             if token.text == ")":
                 raise self.error("unmatched ')'", token.column)
-            raise self.error(f"missing operator before {token.text!r}", token.column)
+            raise self.error(f"missing operator before {_word(token.text)}", token.column)
         if not value.is_motion:
             raise self.error("a number alone is not a motion", value.column)
         return value.weights
@@ -228,35 +257,47 @@ class _Parser:
                 value = right.scaled(value.number, value.column)
         return value
 
+    def open_level(self, token: _Token) -> None:
+        """Count a level before recursing into it: past MAX_RECIPE_DEPTH is an error, never
+        Python's RecursionError."""
+        self.depth += 1
+        if self.depth > MAX_RECIPE_DEPTH:
+            raise self.error(f"nested more than {MAX_RECIPE_DEPTH} levels deep (each '(' and each sign "
+                             "opens one)", token.column)
+
     def factor(self) -> _Value:
         token = self.take()
         if token.kind == "number":
             number = float(token.text)
             if not math.isfinite(number):
-                raise self.error(f"number {token.text!r} is too large", token.column)
+                raise self.error(f"number {_word(token.text)} is too large", token.column)
             return _Value(token.column, number=number)
         if token.kind == "name":
             term = _TERM_BY_LOWER.get(token.text.lower())
             if term is None:
-                raise self.error(f"unknown name {token.text!r}", token.column)
+                raise self.error(f"unknown name {_word(token.text)}", token.column)
             return _Value(token.column, weights={term: 1.0})
         if token.text in ("+", "-"):
+            self.open_level(token)
             value = self.factor()
+            self.depth -= 1
             return value.scaled(-1.0 if token.text == "-" else 1.0, token.column)
         if token.text == "(":
+            self.open_level(token)
             value = self.expr()
+            self.depth -= 1
             if self.peek().kind == "end":
                 raise self.error("unclosed parenthesis", token.column)
             closing = self.take()
             if closing.text != ")":
-                raise self.error(f"missing operator or ')' before {closing.text!r}", closing.column)
+                raise self.error(f"missing operator or ')' before {_word(closing.text)}", closing.column)
             return _Value(token.column, number=value.number, weights=value.weights)
         if token.kind == "end":
             previous = self.tokens[self.position - 2]
             if previous.text == "(":
                 raise self.error("unclosed parenthesis", previous.column)
-            raise self.error(f"trailing {previous.text!r}", previous.column)
-        raise self.error(f"unexpected {token.text!r}", token.column)
+            raise self.error(f"trailing {_word(previous.text)}", previous.column)
+        raise self.error(f"unexpected {_word(token.text)}", token.column)
 
 
 def parse_recipe(text: str) -> Recipe:
@@ -266,6 +307,9 @@ def parse_recipe(text: str) -> Recipe:
     """
     if not isinstance(text, str):
         raise PcaBlendError(f"a recipe must be text, got {type(text).__name__}")
+    if len(text) > MAX_RECIPE_CHARACTERS:
+        raise PcaBlendError(f"recipe {_quoted(text)} is too long: pca_blend reads recipes of at most "
+                            f"{MAX_RECIPE_CHARACTERS:,} characters")
     preset = text.strip().lower()
     if preset in PRESETS:
         return Recipe(preset, PRESETS[preset], _parse_expression(PRESETS[preset]))
@@ -280,9 +324,9 @@ def _parse_expression(text: str) -> dict[str, float]:
         )
     weights = _Parser(text).parse()
     if not all(math.isfinite(w) for w in weights.values()):
-        raise PcaBlendError(f"recipe {text!r}: a weight is too large to be a number")
+        raise PcaBlendError(f"recipe {_quoted(text)}: a weight is too large to be a number")
     if all(w == 0.0 for w in weights.values()):
-        raise PcaBlendError(f"recipe {text!r}: the terms cancel out, nothing is left to blend")
+        raise PcaBlendError(f"recipe {_quoted(text)}: the terms cancel out, nothing is left to blend")
     return weights
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from functools import cached_property
 
 import numpy as np
 
@@ -10,6 +11,14 @@ from ..errors import PcaBlendError
 
 POSITION_CHANNELS = ("Xposition", "Yposition", "Zposition")
 ROTATION_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")
+
+# The largest skeletons pca_blend takes: joints in all, and joints from the root down to the
+# deepest (the root is at depth 1). Twice the joints of a full body-and-face game rig, and
+# ten times the nesting of its longest chain (a tail or a tentacle of 20-30 bones); every step
+# of the blend stays near linear in the joints up to here (README, "Safety").
+MAX_JOINTS = 2000
+MAX_JOINT_DEPTH = 256
+JOINTS_NOTE = "a full body-and-face game rig has about 1,100"
 
 
 @dataclass(frozen=True)
@@ -34,23 +43,25 @@ class Joint:
 
 @dataclass(frozen=True)
 class Skeleton:
-    """The hierarchy: joints in file (depth-first) order, which is also the channel order."""
+    """The hierarchy: joints in file (depth-first) order, which is also the channel order.
+
+    Lookups by name, a joint's columns, its children and its depth are tables built once per
+    skeleton (a rig of MAX_JOINTS joints would make a search per lookup quadratic).
+    """
 
     joints: tuple[Joint, ...]
 
     @property
     def channel_count(self) -> int:
-        return sum(len(j.channels) for j in self.joints)
+        return int(self._channel_starts[-1])
 
     @property
     def joint_names(self) -> list[str]:
         return [j.name for j in self.joints]
 
     def joint_index(self, name: str) -> int:
-        for index, joint in enumerate(self.joints):
-            if joint.name == name:
-                return index
-        raise KeyError(name)
+        """Index of the joint called ``name`` (the first, if names repeat); KeyError if none."""
+        return self._index_by_name[name]
 
     def channel_labels(self) -> list[str]:
         """One label per motion column, e.g. 'Hips.Zrotation'."""
@@ -58,7 +69,7 @@ class Skeleton:
 
     def channel_columns(self, joint_index: int) -> list[int]:
         """Motion columns of one joint's channels, in the file's order."""
-        start = sum(len(j.channels) for j in self.joints[:joint_index])
+        start = int(self._channel_starts[joint_index])
         return list(range(start, start + len(self.joints[joint_index].channels)))
 
     def joint_rotation_columns(self, joint_index: int) -> list[int]:
@@ -83,12 +94,65 @@ class Skeleton:
 
     def rotation_columns(self) -> np.ndarray:
         """Motion columns holding rotation channels (the analysis uses only these)."""
-        kinds = [c for j in self.joints for c in j.channels]
-        return np.array([i for i, c in enumerate(kinds) if c in ROTATION_CHANNELS], dtype=int)
+        return self._columns_of_kind[0].copy()
 
     def position_columns(self) -> np.ndarray:
+        return self._columns_of_kind[1].copy()
+
+    def children_of(self, joint_index: int) -> tuple[int, ...]:
+        """The joints whose parent is ``joint_index``, in file order."""
+        return self._children[joint_index]
+
+    def depth_of(self, joint_index: int) -> int:
+        """Number of ancestors of a joint: 0 for a top joint (one without a parent)."""
+        return int(self._depths[joint_index])
+
+    def nesting(self) -> tuple[int, str]:
+        """Joints from the top joint down to the deepest (a lone root: 1), and the deepest's
+        name (the first in file order); (0, '') without joints."""
+        if not self.joints:
+            return 0, ""
+        deepest = int(np.argmax(self._depths))
+        return int(self._depths[deepest]) + 1, self.joints[deepest].name
+
+    @cached_property
+    def _index_by_name(self) -> dict[str, int]:
+        index_by_name: dict[str, int] = {}
+        for index, joint in enumerate(self.joints):
+            index_by_name.setdefault(joint.name, index)
+        return index_by_name
+
+    @cached_property
+    def _channel_starts(self) -> np.ndarray:
+        """(J + 1,) the first motion column of each joint, and the channel count last."""
+        return np.concatenate([[0], np.cumsum([len(j.channels) for j in self.joints], dtype=int)]).astype(int)
+
+    @cached_property
+    def _columns_of_kind(self) -> tuple[np.ndarray, np.ndarray]:
         kinds = [c for j in self.joints for c in j.channels]
-        return np.array([i for i, c in enumerate(kinds) if c in POSITION_CHANNELS], dtype=int)
+        rotations = np.array([i for i, c in enumerate(kinds) if c in ROTATION_CHANNELS], dtype=int)
+        positions = np.array([i for i, c in enumerate(kinds) if c in POSITION_CHANNELS], dtype=int)
+        return rotations, positions
+
+    @cached_property
+    def _children(self) -> tuple[tuple[int, ...], ...]:
+        children: list[list[int]] = [[] for _ in self.joints]
+        for index, joint in enumerate(self.joints):
+            if 0 <= joint.parent < len(self.joints):
+                children[joint.parent].append(index)
+        return tuple(tuple(c) for c in children)
+
+    @cached_property
+    def _depths(self) -> np.ndarray:
+        """Ancestors per joint, counted from the top joints down (-1 for a joint on a cycle of
+        parents, which no reader makes)."""
+        depths = np.full(len(self.joints), -1, dtype=int)
+        stack = [(index, 0) for index, joint in enumerate(self.joints) if joint.parent < 0]
+        while stack:
+            index, depth = stack.pop()
+            depths[index] = depth
+            stack.extend((child, depth + 1) for child in self._children[index])
+        return depths
 
 
 @dataclass(frozen=True)
@@ -159,6 +223,19 @@ def skeleton_from_dict(data: dict) -> Skeleton:
             for j in data["joints"]
         )
     )
+
+
+def check_skeleton_bounds(skeleton: Skeleton, where: str) -> None:
+    """Refuse a skeleton past MAX_JOINTS joints or MAX_JOINT_DEPTH joints deep; ``where``
+    (the file or clip) starts the message."""
+    count = len(skeleton.joints)
+    if count > MAX_JOINTS:
+        raise PcaBlendError(f"{where}: the skeleton has {count:,} joints: pca_blend takes at most "
+                            f"{MAX_JOINTS:,} ({JOINTS_NOTE})")
+    depth, deepest = skeleton.nesting()
+    if depth > MAX_JOINT_DEPTH:
+        raise PcaBlendError(f"{where}: joint '{deepest}' is nested {depth} joints deep: pca_blend takes "
+                            f"hierarchies at most {MAX_JOINT_DEPTH} joints deep")
 
 
 # Frame times pca_blend accepts: up to 10,000 frames a second (Blender's frame rate is an

@@ -25,8 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .clip import Skeleton
-from .rest import RestPoint, bone_length, distance_to_segment, rest_points, rest_positions
-from .roots import ancestors, children, common_ancestor
+from .rest import RestPoint, bone_length, rest_points, rest_positions
+from .roots import ancestors, common_ancestor
 
 # Share of the skeleton's height (along up) above its lowest point where feet end. Feet end
 # at the bottom (the Fox's front paws 8% up); hands hanging at the sides end 35% up or more.
@@ -74,6 +74,18 @@ class _Shape:
         self.ground = float(heights.min())
         self.height = float(heights.max() - self.ground)
         self.above = [ancestors(skeleton, index) for index in range(len(skeleton.joints))]
+        self.points_of = [[] for _ in skeleton.joints]  # joint -> indices of its points
+        for k, point in enumerate(self.points):
+            self.points_of[point.joint].append(k)
+
+    def subtree(self, index: int) -> list[int]:
+        """``index`` and every joint below it, depth first."""
+        joints, stack = [], [index]
+        while stack:
+            joint = stack.pop()
+            joints.append(joint)
+            stack.extend(reversed(self.skeleton.children_of(joint)))
+        return joints
 
     def level(self, position: np.ndarray) -> float:
         """Height above the lowest point of the rest pose."""
@@ -101,9 +113,9 @@ class _Shape:
         return chain[::-1]
 
 
-def _subtree_points(shape: _Shape, index: int) -> list[np.ndarray]:
-    inside = {index} | {j for j in range(len(shape.skeleton.joints)) if index in shape.above[j]}
-    return [point.position for point in shape.points if point.joint in inside]
+def _subtree_points(shape: _Shape, index: int) -> np.ndarray:
+    """(P, 3) the rest positions of a joint, the joints below it and their End Sites."""
+    return np.array([shape.points[k].position for joint in shape.subtree(index) for k in shape.points_of[joint]])
 
 
 def _helper_joints(shape: _Shape) -> set[int]:
@@ -111,26 +123,43 @@ def _helper_joints(shape: _Shape) -> set[int]:
     everything below them."""
     helpers: set[int] = set()
     for parent in range(len(shape.skeleton.joints)):
-        siblings = children(shape.skeleton, parent)
-        for child in siblings:
-            points = _subtree_points(shape, child)
-            for sibling in siblings:
-                start, end = shape.positions[parent], shape.positions[sibling]
-                length = float(np.linalg.norm(end - start))
-                if sibling == child or length == 0.0:
-                    continue
-                if all(distance_to_segment(p, start, end) <= HELPER_TOLERANCE * length for p in points):
-                    helpers.add(child)
-                    break
+        siblings = list(shape.skeleton.children_of(parent))
+        if len(siblings) < 2:
+            continue
+        # Every sibling's bone at once: a face or a hand has hundreds of siblings.
+        start = shape.positions[parent]
+        along = shape.positions[siblings] - start  # (S, 3)
+        squared = np.einsum("si,si->s", along, along)
+        lengths = np.sqrt(squared)
+        usable = lengths > 0.0
+        safe = np.where(usable, squared, 1.0)
+        for position, child in enumerate(siblings):
+            points = _subtree_points(shape, child) - start  # (P, 3)
+            t = np.clip(points @ along.T / safe, 0.0, 1.0)  # (P, S) along each bone
+            gaps = points[:, None, :] - t[:, :, None] * along[None, :, :]
+            distances = np.sqrt(np.einsum("psi,psi->ps", gaps, gaps))
+            along_bone = usable & (distances <= HELPER_TOLERANCE * lengths).all(axis=0)
+            along_bone[position] = False
+            if along_bone.any():
+                helpers.add(child)
     return helpers | {j for j in range(len(shape.skeleton.joints)) if helpers & set(shape.above[j])}
 
 
 def _low_feet(shape: _Shape, helpers: set[int]) -> list[RestPoint]:
-    """The lowest point of each low foot: low ends grouped by a low common joint."""
+    """The lowest point of each low foot: low ends grouped by a low common joint.
+
+    Two low ends belong to one foot when the joint they share lowest (their common ancestor)
+    is itself low. Found joint by joint rather than pair by pair: at a low joint, the ends
+    below it that meet there (ends of the joint itself, or below two of its children) join.
+    """
     low_share = LOW_SHARE * shape.height
+    skeleton = shape.skeleton
     # Ends only: a joint with children (a root bone on the floor) is no foot.
-    ends = [p for p in shape.points if p.end_site or not children(shape.skeleton, p.joint)]
+    ends = [p for p in shape.points if p.end_site or not skeleton.children_of(p.joint)]
     low = [p for p in ends if p.joint not in helpers and shape.level(p.position) <= low_share]
+    low_of: dict[int, list[int]] = {}
+    for k, point in enumerate(low):
+        low_of.setdefault(point.joint, []).append(k)
     group = list(range(len(low)))
 
     def find(k: int) -> int:
@@ -139,16 +168,29 @@ def _low_feet(shape: _Shape, helpers: set[int]) -> list[RestPoint]:
             k = group[k]
         return k
 
-    for a in range(len(low)):
-        for b in range(a + 1, len(low)):
-            joint = shape.lca(low[a].joint, low[b].joint)
-            if joint >= 0 and shape.level(shape.positions[joint]) <= low_share:
-                group[find(a)] = find(b)
-    feet = []
-    for root in sorted({find(k) for k in range(len(low))}):
-        members = [low[k] for k in range(len(low)) if find(k) == root]
-        feet.append(_lowest(shape, members))
-    return feet
+    def union(members: list[int]) -> None:
+        for k in members[1:]:
+            group[find(k)] = find(members[0])
+
+    # Bottom up (children after parents in file order, so in reverse), each joint's ends
+    # below it are known from its children's.
+    below: dict[int, list[int]] = {}
+    for joint in reversed(range(len(skeleton.joints))):
+        own = low_of.get(joint, [])
+        branches = [below[c] for c in skeleton.children_of(joint) if below.get(c)]
+        members = own + [k for branch in branches for k in branch]
+        if members and shape.level(shape.positions[joint]) <= low_share:
+            if (own and len(members) >= 2) or len(branches) >= 2:
+                union(members)
+        if members:
+            below[joint] = members
+        for c in skeleton.children_of(joint):
+            below.pop(c, None)
+    feet_members: dict[int, list[RestPoint]] = {}
+    for k in range(len(low)):
+        feet_members.setdefault(find(k), []).append(low[k])
+    # Feet in the file order of their first end.
+    return [_lowest(shape, members) for members in feet_members.values()]
 
 
 def _lowest(shape: _Shape, members: list[RestPoint], top: int | None = None) -> RestPoint:

@@ -42,12 +42,12 @@ def ancestors(skeleton: Skeleton, index: int) -> list[int]:
 
 def children(skeleton: Skeleton, index: int) -> list[int]:
     """The joints whose parent is ``index``, in file order."""
-    return [i for i, joint in enumerate(skeleton.joints) if joint.parent == index]
+    return list(skeleton.children_of(index))
 
 
 def depth(skeleton: Skeleton, index: int) -> int:
     """Number of ancestors of a joint: 0 for the top joint."""
-    return len(ancestors(skeleton, index))
+    return skeleton.depth_of(index)
 
 
 def common_ancestor(skeleton: Skeleton, first: int, second: int) -> int:
