@@ -50,16 +50,13 @@ def big_rig(walk: Clip, joint_count: int, depth: int | None = None, seed: int = 
         insert_at += 1
     shift = lambda parent: parent + extra if parent >= insert_at else parent  # noqa: E731
     new_joints: list[Joint] = []
-    parent = head
     for index in range(extra):
         in_chain = index < chain
+        # A chain link hangs from the link before it; the flat joints from the head.
+        parent = insert_at + index - 1 if in_chain and index > 0 else head
         offset = np.array([0.0, 0.5, 0.1]) if in_chain else np.array([0.3 * np.cos(index), 0.2, 0.3 * np.sin(index)])
         new_joints.append(Joint(f"Extra{index:04d}", parent, offset, EXTRA_CHANNELS,
                                 np.array([0.0, 0.5, 0.0]) if index == chain - 1 or not in_chain else None))
-        if in_chain:
-            parent = insert_at + index
-        else:
-            parent = head
     before = list(skeleton.joints[:insert_at])
     after = [Joint(j.name, shift(j.parent), j.offset, j.channels, j.end_site) for j in skeleton.joints[insert_at:]]
     if chain:
@@ -103,3 +100,33 @@ def flat_hierarchy(joint_count: int) -> str:
                   "End Site", "{", "OFFSET 0 1 0", "}", "}"]
     lines += ["}", "MOTION", "Frames: 1", "Frame Time: 0.04", " ".join(["0"] * (3 * joint_count))]
     return "\n".join(lines) + "\n"
+
+
+def many_legs(pairs: int, frame_count: int = 120, seed: int = 0) -> Clip:
+    """A creature of ``pairs`` mirrored pairs of legs along a horizontal spine (a centipede):
+    every leg hip, knee and ankle with a toe End Site on the ground, each leg swinging with its
+    own phase. The shape that gives the feet search the most legs to pair."""
+    joints = [Joint("Root", -1, np.zeros(3), ("Xposition", "Yposition", "Zposition") + EXTRA_CHANNELS)]
+    spine = 0
+    for link in range(pairs):
+        # A spine of links in a row would nest as deep as it is long: each link hangs from the
+        # root instead, further forward.
+        joints.append(Joint(f"Spine{link:03d}", 0, np.array([0.0, 0.0, 8.0 * link]), EXTRA_CHANNELS))
+        spine = len(joints) - 1
+        for side, x in (("L", 1.0), ("R", -1.0)):
+            hip = len(joints)
+            joints.append(Joint(f"Hip{side}{link:03d}", spine, np.array([6.0 * x, 0.0, 0.0]), EXTRA_CHANNELS))
+            joints.append(Joint(f"Knee{side}{link:03d}", hip, np.array([4.0 * x, -20.0, 0.0]), EXTRA_CHANNELS))
+            joints.append(Joint(f"Ankle{side}{link:03d}", hip + 1, np.array([0.0, -20.0, 1.0]), EXTRA_CHANNELS,
+                                np.array([0.0, -3.0, 4.0])))
+    skeleton = Skeleton(tuple(joints))
+    rng = np.random.default_rng(seed)
+    frames = np.arange(frame_count)[:, None]
+    count = skeleton.channel_count
+    phase = rng.uniform(0.0, 2 * np.pi, (1, count))
+    motion = np.deg2rad(5.0 * np.sin(2 * np.pi * frames / 40.0 + phase))
+    motion[:, 0] = 0.0
+    motion[:, 1] = 43.0
+    motion[:, 2] = 2.0 * np.arange(frame_count)  # walking along +Z
+    motion[:, 3:6] = 0.0
+    return Clip(name=f"legs_{pairs}", skeleton=skeleton, frame_time=1 / 30, motion=motion, source=f"legs_{pairs}.bvh")

@@ -67,10 +67,10 @@ def test_a_clamped_tangent_result_stays_inside_each_joints_principal_box(walks):
     result = blend_clips(a, b, BlendSettings(recipe="eq9", n_components=3, clamp_deg=5.0, foot_lock=False))
     pair = result.pair
     basis = pair.space.limit_basis(pair.a_all, pair.b_all)
-    inputs = np.concatenate([pair.a_all, pair.b_all]) @ basis
+    inputs = basis.coordinates(np.concatenate([pair.a_all, pair.b_all]))
     low, high = inputs.min(axis=0) - np.radians(5.0), inputs.max(axis=0) + np.radians(5.0)
     cleaned = pair.space.encode(analysed_poses(pair, result.clip))
-    projected = cleaned @ basis
+    projected = basis.coordinates(cleaned)
     assert result.cleanup.clamp_held > 0
     assert np.all(projected >= low - 1e-9) and np.all(projected <= high + 1e-9)
 

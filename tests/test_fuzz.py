@@ -26,9 +26,10 @@ import numpy as np
 import pytest
 
 from conftest import ROOT, SAMPLE_DIR, mocap_dir
+from fuzz_generated import _byte_edit, clip_bytes, damaged, extra_joints_pair, random_pair
 from pca_blend.core.method.blend import blend_clips
 from pca_blend.core.io.bvh import MAX_MAGNITUDE, format_bvh, parse_bvh, read_bvh
-from pca_blend.core.motion.clip import MAX_FRAME_TIME, MIN_FRAME_TIME
+from pca_blend.core.motion.clip import MAX_FRAME_TIME, MIN_FRAME_TIME, Clip
 from pca_blend.core.errors import PcaBlendError
 
 # Short real clips on one skeleton (README of the mocap set), so each can be the other's partner.
@@ -400,15 +401,15 @@ def time_limit(seconds: float, what: str):
         signal.signal(signal.SIGALRM, previous)
 
 
-def outcome(path: Path, partner) -> str:
+def outcome(path: Path, partner, roles=("a", "b")) -> str:
     """'ok' or 'refused'; raises AssertionError on anything a user should never see.
 
-    The mutated clip is blended as A and as B against the partner, and a result must be
-    finite and write out as a BVH that reads back.
+    The mutated clip is blended as A and as B (``roles``) against the partner, and a result
+    must be finite and write out as a BVH that reads back.
     """
     try:
         clip = read_bvh(path)
-        for clip_a, clip_b in ((clip, partner), (partner, clip)):
+        for clip_a, clip_b in [(clip, partner) if role == "a" else (partner, clip) for role in roles]:
             result = blend_clips(clip_a, clip_b)
             assert np.isfinite(result.clip.motion).all(), "the blend is not finite"
             again = parse_bvh(format_bvh(result.clip), source="result.bvh")
@@ -464,6 +465,83 @@ def test_mutated_files_read_and_blend_or_fail_with_an_error_naming_the_file(kind
         assert tally["ok"] >= len(cases) // 2  # most of these are fine files
     elif kind not in ("token havoc", "line havoc", "Frames disagrees"):
         assert tally["refused"] >= 1  # the mutation damages the file: not a test that cannot fail
+
+
+# --- level 1 at scale: generated files -----------------------------------------------------
+#
+# At least 1,500 more cases, each read and blended once (as A or as B, by turns): whole files
+# from random numbers (skeletons of any shape and layout, motions of any kind) and those files
+# damaged, the sample walk with random extra joints, and the sources damaged byte by byte or
+# by many edits at once. Cases come in chunks of CHUNK, each chunk a test of its own.
+
+CHUNK = 50
+SCALE_FAMILIES = {  # family -> number of cases
+    "random skeletons": 400,
+    "random skeletons, damaged": 600,
+    "extra joints on the walk": 100,  # the slowest: a gait of up to 60 joints each
+    "sources, damaged bytes": 300,
+    "sources, many edits": 300,
+}
+
+
+def scale_case(family: str, index: int) -> tuple[str, bytes, Clip, bool]:
+    """(label, the file's bytes, the partner clip, whether the file is clip A) of one case."""
+    rng = _rng("scale", family, index)
+    as_a = bool(index % 2)
+    if family in ("random skeletons", "random skeletons, damaged"):
+        clip, partner = random_pair(rng)
+        data = clip_bytes(clip)
+        label = f"{len(clip.skeleton.joints)} joints, {clip.frame_count} frames"
+        if family.endswith("damaged"):
+            edits, data = damaged(rng, data, int(rng.integers(1, 4)))
+            label += f", {edits}"
+        return label, data, partner, as_a
+    sources = fuzz_sources()
+    _, source, partner_path = sources[index % len(sources)]
+    if family == "extra joints on the walk":
+        walk_a, walk_b = anatomy_of(SAMPLE_DIR / "walk_a.bvh").clip, anatomy_of(SAMPLE_DIR / "walk_b.bvh").clip
+        clip, partner = extra_joints_pair(rng, walk_a, walk_b)
+        return f"{len(clip.skeleton.joints)} joints", clip_bytes(clip), partner, as_a
+    data = anatomy_of(source).text.encode()
+    edits = int(rng.integers(1, 5)) if family == "sources, damaged bytes" else int(rng.integers(2, 9))
+    if family == "sources, damaged bytes":
+        labels = []
+        for _ in range(edits):
+            data, label = _byte_edit(rng, data)
+            labels.append(label)
+        label = "; ".join(labels)
+    else:
+        label, data = damaged(rng, data, edits)
+    return f"{source.name}: {label}", data, anatomy_of(partner_path).clip, as_a
+
+
+SCALE_CHUNKS = [(family, start) for family, count in SCALE_FAMILIES.items() for start in range(0, count, CHUNK)]
+
+
+def test_the_scale_tier_has_at_least_1500_cases():
+    assert sum(SCALE_FAMILIES.values()) >= 1500
+    assert sum(min(CHUNK, SCALE_FAMILIES[family] - start) for family, start in SCALE_CHUNKS) == sum(SCALE_FAMILIES.values())
+
+
+@pytest.mark.filterwarnings("error::RuntimeWarning")
+@pytest.mark.parametrize("family, start", SCALE_CHUNKS, ids=[f"{f}-{s}" for f, s in SCALE_CHUNKS])
+def test_generated_files_read_and_blend_or_fail_with_an_error_naming_the_file(family, start, tmp_path):
+    problems, tally = [], {"ok": 0, "refused": 0}
+    count = min(CHUNK, SCALE_FAMILIES[family] - start)
+    for index in range(start, start + count):
+        label, data, partner, as_a = scale_case(family, index)
+        path = tmp_path / f"case_{index}.bvh"
+        path.write_bytes(data)
+        try:
+            with time_limit(CASE_SECONDS, label):
+                tally[outcome(path, partner, roles=("a",) if as_a else ("b",))] += 1
+        except Exception as error:  # anything but PcaBlendError is the bug this test looks for
+            problems.append(f"case {index} ({label}): {type(error).__name__}: {str(error)[:300]}")
+    assert not problems, f"{len(problems)} of {count} cases:\n" + "\n".join(problems)
+    if family in ("random skeletons", "extra joints on the walk"):
+        assert tally["ok"] >= count // 3, tally  # valid files: most of them blend
+    elif family in ("sources, damaged bytes", "random skeletons, damaged"):
+        assert tally["refused"] >= 1, tally  # not a test that cannot fail
 
 
 def test_the_unmutated_sources_read_and_blend():

@@ -24,6 +24,38 @@ class ClampResult:
     per_channel: np.ndarray  # (K,) values moved, per channel
 
 
+@dataclass(frozen=True, eq=False)
+class BlockBasis:
+    """An orthonormal change of basis acting on groups of channels on their own (each joint's
+    three): per group its columns and an (m, m) matrix of orthonormal columns; channels in no
+    group keep their own axis. A rig's thousands of channels need no K x K matrix."""
+
+    blocks: tuple[tuple[np.ndarray, np.ndarray], ...]  # (columns (m,), axes (m, m))
+
+    def coordinates(self, values: np.ndarray) -> np.ndarray:
+        """(F, K) ``values`` along the new axes: ``values @ B`` for the dense matrix B."""
+        values = np.asarray(values, dtype=float)
+        result = values.copy()
+        for columns, axes in self.blocks:
+            result[:, columns] = values[:, columns] @ axes
+        return result
+
+    def values(self, coordinates: np.ndarray) -> np.ndarray:
+        """The inverse of `coordinates`: ``coordinates @ B.T``."""
+        coordinates = np.asarray(coordinates, dtype=float)
+        result = coordinates.copy()
+        for columns, axes in self.blocks:
+            result[:, columns] = coordinates[:, columns] @ axes.T
+        return result
+
+    def dense(self, channel_count: int) -> np.ndarray:
+        """(K, K) the matrix B, for small K."""
+        matrix = np.eye(channel_count)
+        for columns, axes in self.blocks:
+            matrix[np.ix_(columns, columns)] = axes
+        return matrix
+
+
 def _as_channels(values: np.ndarray, label: str) -> np.ndarray:
     values = np.asarray(values, dtype=float)
     if values.ndim != 2:
@@ -47,21 +79,24 @@ def input_ranges(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def clamp_to_inputs(values: np.ndarray, a: np.ndarray, b: np.ndarray, widen_deg: float,
-                    basis: np.ndarray | None = None) -> ClampResult:
+                    basis: np.ndarray | BlockBasis | None = None) -> ClampResult:
     """``values`` (F, K) with each channel held within the inputs' range widened by ``widen_deg``.
 
-    With ``basis`` (K, K, orthonormal columns) the coordinates along its columns are held
-    instead (e.g. each joint's principal axes). Values inside [min - widen, max + widen] are
-    returned exactly as given; values outside are moved onto the nearer bound and counted.
+    With ``basis`` ((K, K) orthonormal columns, or a `BlockBasis`) the coordinates along its
+    columns are held instead (e.g. each joint's principal axes). Values inside
+    [min - widen, max + widen] are returned exactly as given; values outside are moved onto
+    the nearer bound and counted.
     """
     widen_deg = float(widen_deg)
     if not (math.isfinite(widen_deg) and widen_deg >= 0.0):
         raise PcaBlendError(f"joint-range widening must be 0 degrees or more, got {widen_deg:g}")
     values = _as_channels(values, "the clamped channels")
     original = values
+    if basis is not None and not isinstance(basis, BlockBasis):
+        matrix = np.asarray(basis, dtype=float)
+        basis = BlockBasis(((np.arange(matrix.shape[0]), matrix),))
     if basis is not None:
-        basis = np.asarray(basis, dtype=float)
-        values, a, b = values @ basis, np.asarray(a, dtype=float) @ basis, np.asarray(b, dtype=float) @ basis
+        values, a, b = basis.coordinates(values), basis.coordinates(a), basis.coordinates(b)
     low, high = input_ranges(a, b)
     if values.shape[1] != low.shape[0]:
         raise PcaBlendError(
@@ -73,5 +108,5 @@ def clamp_to_inputs(values: np.ndarray, a: np.ndarray, b: np.ndarray, widen_deg:
     per_channel = np.count_nonzero(outside, axis=0)
     clamped = np.clip(values, low, high)
     if basis is not None:  # only what moved changes, so values inside stay exactly as given
-        clamped = original + (clamped - values) @ basis.T
+        clamped = original + basis.values(clamped - values)
     return ClampResult(clamped, int(per_channel.sum()), per_channel)

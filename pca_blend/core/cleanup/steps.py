@@ -14,6 +14,7 @@ import numpy as np
 
 from ..errors import PcaBlendError
 from ..motion.clip import Clip
+from .limits import BlockBasis
 
 
 DEFAULT_CLAMP_DEG = 3.0  # joint limits on by default: README, "Knees and elbows"
@@ -35,7 +36,7 @@ class RowsAndClips:
     to_clip: Callable[[np.ndarray, Clip | None], Clip]  # rows -> clip (position channels from the clip given)
     to_rows: Callable[[Clip], np.ndarray]  # clip -> rows, as the analysis sees it
     input_ranges: tuple[np.ndarray, np.ndarray]  # all of A's and B's rows: the joint limits keep to them
-    limit_basis: np.ndarray | None = None  # (K, K) the axes the joint limits hold (None: each channel)
+    limit_basis: BlockBasis | np.ndarray | None = None  # the axes the joint limits hold (None: each channel)
 
 
 @dataclass(frozen=True)

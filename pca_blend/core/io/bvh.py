@@ -22,7 +22,7 @@ from typing import BinaryIO
 import numpy as np
 
 from ..io.atomic import write_text_atomic
-from ..motion.clip import JOINTS_NOTE, MAX_JOINT_DEPTH, MAX_JOINTS, POSITION_CHANNELS, ROTATION_CHANNELS, Clip, \
+from ..motion.clip import JOINTS_NOTE, MAX_JOINT_DEPTH, MAX_JOINTS, MAX_VALUE, POSITION_CHANNELS, ROTATION_CHANNELS, Clip, \
     Joint, Skeleton
 from ..errors import PcaBlendError
 
@@ -38,10 +38,8 @@ _MOTION_CHARACTERS = re.compile(r"[0-9eE+\-.\s]*\Z")
 # Decimal places of rotation values written back: enough that degrees -> radians -> degrees
 # rounds back to the file's own digits, and 5e-13 relative for computed values.
 _ROTATION_FORMAT = "%.12g"
-# Largest magnitude read for an OFFSET or a channel value (file units, degrees). Blender keeps
-# bones and keys in float32, which resolves 0.06 units or 0.1 degrees at 1e6 and overflows at
-# 3.4e38 (bones collapse, keys turn into inf): a larger number is noise, not motion capture.
-MAX_MAGNITUDE = 1e6
+# Largest magnitude read for an OFFSET or a channel value (file units, degrees): see MAX_VALUE.
+MAX_MAGNITUDE = MAX_VALUE
 _OUT_OF_RANGE = f"is out of range (BVH values must lie within ±{MAX_MAGNITUDE:,.0f})"
 # The file is read in chunks of this size, and the motion converted in blocks of about this
 # many values: memory stays near the size of the motion itself.

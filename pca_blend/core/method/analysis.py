@@ -7,7 +7,6 @@ about clips or files.
 from __future__ import annotations
 
 import operator
-from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
@@ -62,31 +61,66 @@ def n_for_sigma_from_eigenvalues(eigenvalues, target: float) -> int:
     return int(np.flatnonzero(sigma >= value - SIGMA_TOLERANCE)[0])
 
 
-@dataclass(frozen=True, eq=False)  # eq=False: comparing numpy arrays with == is not a bool
 class Analysis:
     """The PCA of X = [A; B]: mean pose, eigenvalues (descending) and eigenvectors (columns).
 
     ``eigenvalues`` are >= 0, those below ``1e-12 * eigenvalues[0]`` exactly 0;
     ``eigenvectors[:, i]`` is e_(i+1), orthonormal, its largest-magnitude component positive.
+
+    Built from a full (K, K) ``eigenvectors``, or (`from_leading`) from the eigenvectors of
+    the non-zero eigenvalues alone, the others an orthonormal completion kept implicit (as
+    Householder reflections): a rig's K of thousands then needs no K x K matrix unless
+    ``eigenvectors`` itself is asked for. Read-only.
     """
 
     mean: np.ndarray  # (K,) mu, the mean pose shared by both clips
     eigenvalues: np.ndarray  # (K,) lambda_1 >= ... >= lambda_K >= 0
-    eigenvectors: np.ndarray  # (K, K) columns e_1 .. e_K
 
-    def __post_init__(self) -> None:
-        mean = _frozen_array(self.mean)
-        eigenvalues = _frozen_array(self.eigenvalues)
-        eigenvectors = _frozen_array(self.eigenvectors)
-        count = mean.shape[0] if mean.ndim == 1 else -1
-        if count < 1 or eigenvalues.shape != (count,) or eigenvectors.shape != (count, count):
+    def __init__(self, mean: np.ndarray, eigenvalues: np.ndarray, eigenvectors: np.ndarray) -> None:
+        mean = _frozen_array(mean)
+        eigenvalues = _frozen_array(eigenvalues)
+        eigenvectors = _frozen_array(eigenvectors)
+        count = _check_shapes(mean, eigenvalues, eigenvectors.shape)
+        if eigenvectors.shape != (count, count):
+            raise PcaBlendError(_shapes_message(mean, eigenvalues, eigenvectors.shape))
+        self.__dict__.update(mean=mean, eigenvalues=eigenvalues, eigenvectors=eigenvectors,
+                             _leading=eigenvectors, _reflectors=None)
+
+    @classmethod
+    def from_leading(cls, mean: np.ndarray, eigenvalues: np.ndarray, directions: np.ndarray) -> Analysis:
+        """The analysis whose first m eigenvectors are ``directions`` (K, m: independent
+        columns, made orthonormal in order here) and whose other K - m eigenvalues are 0,
+        their eigenvectors an orthonormal completion."""
+        mean = _frozen_array(mean)
+        eigenvalues = _frozen_array(eigenvalues)
+        directions = np.asarray(directions, dtype=float)
+        count = _check_shapes(mean, eigenvalues, directions.shape)
+        width = directions.shape[1] if directions.ndim == 2 else -1
+        if directions.shape[0] != count or not 0 <= width <= count or eigenvalues[width:].any():
             raise PcaBlendError(
-                f"an analysis needs a mean (K,), eigenvalues (K,) and eigenvectors (K, K) with "
-                f"K >= 1, got shapes {mean.shape}, {eigenvalues.shape}, {eigenvectors.shape}"
+                f"leading eigenvectors must be (K, m) with every eigenvalue after the m-th 0, got "
+                f"shape {directions.shape} for K={count}"
             )
-        object.__setattr__(self, "mean", mean)
-        object.__setattr__(self, "eigenvalues", eigenvalues)
-        object.__setattr__(self, "eigenvectors", eigenvectors)
+        reflectors = _Reflectors.of(directions)
+        leading = reflectors.columns(0, width)
+        leading *= _signs(leading)
+        leading.setflags(write=False)
+        analysis = cls.__new__(cls)
+        analysis.__dict__.update(mean=mean, eigenvalues=eigenvalues, _leading=leading, _reflectors=reflectors)
+        return analysis
+
+    def __setattr__(self, name, value) -> None:
+        raise AttributeError(f"an Analysis is read-only (cannot set {name!r})")
+
+    @cached_property
+    def eigenvectors(self) -> np.ndarray:
+        """(K, K) columns e_1 .. e_K."""
+        width = self._leading.shape[1]
+        full = self._reflectors.columns(0, self.channel_count)
+        full[:, :width] = self._leading
+        full[:, width:] *= _signs(full[:, width:])
+        full.setflags(write=False)
+        return full
 
     @property
     def channel_count(self) -> int:
@@ -124,9 +158,10 @@ class Analysis:
     def projector_top(self, n: int) -> np.ndarray:
         """P_top = E[:, :n] E[:, :n]^T, (K, K): projection onto the top n components."""
         n = self.check_n(n)
+        identity = np.eye(self.channel_count)
         if n <= self.channel_count - n:
-            return _projector(self.eigenvectors[:, :n])
-        return np.eye(self.channel_count) - _projector(self.eigenvectors[:, n:])
+            return self._project(identity, 0, n)
+        return identity - self._project(identity, n, self.channel_count)
 
     def projector_rest(self, n: int) -> np.ndarray:
         """P_rest = I - P_top = E[:, n:] E[:, n:]^T, (K, K): projection onto components n+1..K."""
@@ -143,16 +178,16 @@ class Analysis:
         # Through the smaller of the two bases (a rig's K runs into the thousands), the other
         # part as the difference, so that top + rest = M - mu holds to rounding for every n.
         if n <= self.channel_count - n:
-            return _project(centered, self.eigenvectors[:, :n])
-        return centered - _project(centered, self.eigenvectors[:, n:])
+            return self._project(centered, 0, n)
+        return centered - self._project(centered, n, self.channel_count)
 
     def rest_centered(self, motion: np.ndarray, n: int) -> np.ndarray:
         """Eq. (6): M_{(n+1)~K} - mu = (M - mu) P_rest, P_rest = I - P_top."""
         n = self.check_n(n)
         centered = self.centered(motion)
         if n <= self.channel_count - n:
-            return centered - _project(centered, self.eigenvectors[:, :n])
-        return _project(centered, self.eigenvectors[:, n:])
+            return centered - self._project(centered, 0, n)
+        return self._project(centered, n, self.channel_count)
 
     def top(self, motion: np.ndarray, n: int) -> np.ndarray:
         """Eq. (3): M_{1~n} = mu + (M - mu) P_top, rebuilt from the top n components."""
@@ -161,6 +196,20 @@ class Analysis:
     def rest(self, motion: np.ndarray, n: int) -> np.ndarray:
         """Eq. (4): M_{(n+1)~K} = mu + (M - mu) P_rest, rebuilt from components n+1..K."""
         return self.mean + self.rest_centered(motion, n)
+
+    def _project(self, rows: np.ndarray, first: int, stop: int) -> np.ndarray:
+        """``rows`` (F, K) or (K,) projected onto the span of e_(first+1) .. e_stop, as
+        (F, K) @ (K, m) @ (m, K): never the K x K projector, nor the completion's columns."""
+        width = self._leading.shape[1]
+        shape = rows.shape
+        rows = np.atleast_2d(rows)
+        result = np.zeros(rows.shape)
+        if first < min(stop, width):
+            basis = self._leading[:, first:min(stop, width)]
+            result += (rows @ basis) @ basis.T
+        if max(first, width) < stop:
+            result += self._reflectors.project(rows, max(first, width), stop)
+        return result.reshape(shape)
 
     def _motion(self, motion: np.ndarray) -> np.ndarray:
         array = np.asarray(motion, dtype=float)
@@ -172,28 +221,46 @@ class Analysis:
         return array
 
 
-def _projector(basis: np.ndarray) -> np.ndarray:
-    """(K, K) the orthogonal projection onto the span of orthonormal columns."""
-    return basis @ basis.T
+def _shapes_message(mean: np.ndarray, eigenvalues: np.ndarray, vectors_shape: tuple) -> str:
+    return (f"an analysis needs a mean (K,), eigenvalues (K,) and eigenvectors (K, K) with "
+            f"K >= 1, got shapes {mean.shape}, {eigenvalues.shape}, {vectors_shape}")
 
 
-def _project(centered: np.ndarray, basis: np.ndarray) -> np.ndarray:
-    """Rows projected onto the span of orthonormal columns, (F, K) @ (K, m) @ (m, K): cheaper
-    than forming the K x K projector for long clips."""
-    return (centered @ basis) @ basis.T
+def _check_shapes(mean: np.ndarray, eigenvalues: np.ndarray, vectors_shape: tuple) -> int:
+    """K, if the mean is (K,) and the eigenvalues (K,) with K >= 1."""
+    count = mean.shape[0] if mean.ndim == 1 else -1
+    if count < 1 or eigenvalues.shape != (count,):
+        raise PcaBlendError(_shapes_message(mean, eigenvalues, vectors_shape))
+    return count
 
 
-def orthonormal_completion(leading: np.ndarray) -> np.ndarray:
-    """(K, K) an orthogonal matrix whose first m columns are ``leading`` (K, m), which must
-    have orthonormal columns; the other K - m span their orthogonal complement.
+def _signs(columns: np.ndarray) -> np.ndarray:
+    """(m,) +-1 per column, making its largest-magnitude component positive: an
+    eigenvector's sign is arbitrary, and the same data must always give the same E."""
+    if not columns.size:
+        return np.ones(columns.shape[1])
+    peak = np.argmax(np.abs(columns), axis=0)
+    signs = np.sign(columns[peak, np.arange(columns.shape[1])])
+    signs[signs == 0] = 1.0
+    return signs
 
-    From the Householder QR of ``leading``, in compact WY form (Q = I - Y T Y^T): one
-    (K, m) x (m, K) product, where asking numpy for the complete Q costs a pass over the
-    K x K matrix per column.
-    """
-    count, width = leading.shape
-    completed = np.eye(count)
-    if width:
+
+class _Reflectors:
+    """An orthogonal K x K matrix Q = (I - Y T Y^T) D: the compact WY form of m Householder
+    reflections, D a diagonal of +-1 on the first m columns. From the QR of independent
+    columns, Q's first m columns are those columns made orthonormal in order."""
+
+    def __init__(self, householder: np.ndarray, triangle: np.ndarray, flips: np.ndarray) -> None:
+        self.householder = householder  # Y (K, m), unit lower trapezoidal
+        self.triangle = triangle  # T (m, m), upper triangular
+        self.flips = flips  # (m,) D's diagonal
+
+    @classmethod
+    def of(cls, leading: np.ndarray) -> _Reflectors:
+        """The reflections of the Householder QR of ``leading`` (K, m)."""
+        count, width = leading.shape
+        if not width:
+            return cls(np.zeros((count, 0)), np.zeros((0, 0)), np.ones(0))
         reflectors, scales = np.linalg.qr(leading, mode="raw")  # reflectors: (m, K), transposed
         householder = np.tril(reflectors.T[:, :width], -1)
         householder[np.arange(width), np.arange(width)] = 1.0
@@ -202,9 +269,33 @@ def orthonormal_completion(leading: np.ndarray) -> np.ndarray:
             triangle[i, i] = scales[i]
             if i:
                 triangle[:i, i] = -scales[i] * (triangle[:i, :i] @ (householder[:, :i].T @ householder[:, i]))
-        completed -= (householder @ triangle) @ householder.T
-    completed[:, :width] = leading
-    return completed
+        # Q R = leading with R's diagonal of either sign: flip the columns whose sign is
+        # negative, so that each keeps its own column's sense (no projection changes).
+        flips = np.sign(np.diag(reflectors.T[:width, :width]))
+        flips[flips == 0] = 1.0
+        return cls(householder, triangle, flips)
+
+    def columns(self, first: int, stop: int) -> np.ndarray:
+        """(K, stop - first) Q's columns first .. stop - 1."""
+        count, width = self.householder.shape
+        picked = np.zeros((count, stop - first))
+        picked[np.arange(first, stop), np.arange(stop - first)] = 1.0
+        picked -= (self.householder @ self.triangle) @ self.householder[first:stop].T
+        if first < width:
+            picked[:, : min(stop, width) - first] *= self.flips[first:min(stop, width)]
+        return picked
+
+    def project(self, rows: np.ndarray, first: int, stop: int) -> np.ndarray:
+        """(F, K) ``rows`` projected onto the span of Q's columns first .. stop - 1 (all at
+        or past m, where D is 1): Z = rows Q[:, first:stop], then Z Q[:, first:stop]^T, each
+        through Y and T at a cost of F K m."""
+        householder, triangle = self.householder, self.triangle
+        part = householder[first:stop]  # (stop - first, m)
+        coefficients = rows[:, first:stop] - ((rows @ householder) @ triangle) @ part.T
+        result = np.zeros(rows.shape)
+        result[:, first:stop] = coefficients
+        result -= ((coefficients @ part) @ triangle.T) @ householder.T
+        return result
 
 
 def _as_motion(values: np.ndarray, label: str) -> np.ndarray:
@@ -256,31 +347,29 @@ def fit_pca(a: np.ndarray, b: np.ndarray) -> Analysis:
     centered = stacked - mean
     channel_count = stacked.shape[1]
     if frame_total < channel_count:
-        # Fewer frames than channels (a big rig): X - mu has rank below N, so the thin SVD
-        # (the eigenvectors of the N x N Gram matrix) gives every non-zero eigenpair at a
-        # cost of N^2 K instead of K^3; the remaining eigenvalues are 0 and their
-        # eigenvectors any orthonormal completion.
-        _, singular, directions = np.linalg.svd(centered, full_matrices=False)
+        # Fewer frames than channels (a big rig): X - mu has rank below N, and the N x N Gram
+        # matrix (X - mu)(X - mu)^T shares its non-zero eigenvalues with the covariance, at a
+        # cost of N^2 K instead of K^3. An eigenvector u of it gives (X - mu)^T u / sqrt(value)
+        # of the covariance; the remaining eigenvalues are 0 and their eigenvectors any
+        # orthonormal completion, which the analysis keeps implicit.
+        values, vectors = np.linalg.eigh(centered @ centered.T)  # ascending
+        values, vectors = values[::-1], vectors[:, ::-1]
+        kept = values > ZERO_EIGENVALUE_RATIO * max(values[0], 0.0)
         eigenvalues = np.zeros(channel_count)
-        eigenvalues[:frame_total] = singular**2 / (frame_total - 1)
-        eigenvectors = orthonormal_completion(directions.T)
-    else:
-        covariance = centered.T @ centered / (frame_total - 1)
-        eigenvalues, eigenvectors = np.linalg.eigh(covariance)  # ascending
-        eigenvalues = eigenvalues[::-1].copy()
-        eigenvectors = eigenvectors[:, ::-1].copy()
+        eigenvalues[: int(kept.sum())] = values[kept] / (frame_total - 1)
+        # from_leading makes them orthonormal to rounding again, in order (the directions of
+        # small eigenvalues lose digits here).
+        directions = centered.T @ (vectors[:, kept] / np.sqrt(values[kept]))
+        return Analysis.from_leading(mean, eigenvalues, directions)
+
+    covariance = centered.T @ centered / (frame_total - 1)
+    eigenvalues, eigenvectors = np.linalg.eigh(covariance)  # ascending
+    eigenvalues = eigenvalues[::-1].copy()
+    eigenvectors = eigenvectors[:, ::-1].copy()
     largest = eigenvalues[0]
     # Step 4: tiny (and rounding-negative) eigenvalues count as exactly 0.
     eigenvalues[eigenvalues < ZERO_EIGENVALUE_RATIO * max(largest, 0.0)] = 0.0
     if largest <= 0:
         eigenvalues[:] = 0.0
-
-    # An eigenvector's sign is arbitrary: make its largest-magnitude component positive so
-    # the same data always gives the same E.
-    count = eigenvectors.shape[1]
-    peak = np.argmax(np.abs(eigenvectors), axis=0)
-    signs = np.sign(eigenvectors[peak, np.arange(count)])
-    signs[signs == 0] = 1.0
-    eigenvectors *= signs
-
+    eigenvectors *= _signs(eigenvectors)
     return Analysis(mean=mean, eigenvalues=eigenvalues, eigenvectors=eigenvectors)

@@ -18,7 +18,7 @@ import numpy as np
 from ..align.dtw import rotation_features
 from ..align.modes import ALIGN_MODES, Pairing, Timeline, align as align_frames
 from ..errors import PcaBlendError
-from ..motion.clip import Clip, check_frame_time, check_skeleton_bounds
+from ..motion.clip import MAX_VALUE, Clip, check_frame_time, check_skeleton_bounds
 from ..gait.contacts import detect_contacts
 from ..gait.cycles import find_cycles
 from ..gait.feet import Foot, find_feet, gait_pair
@@ -315,7 +315,24 @@ def result_clip(pair: PreparedPair, rows: np.ndarray, name: str, template: Clip 
         reference = base_clip.motion[:, base_clip.skeleton.joint_rotation_columns(
             base_clip.skeleton.joint_index(facing.root))]
         clip = apply_heading(clip, facing.base_headings, facing.root, facing.up, reference=reference)
-    return clip
+    return _within_value_limit(clip)
+
+
+def _within_value_limit(clip: Clip) -> Clip:
+    """The clip with rotation channels that run past ±MAX_VALUE degrees (an input near the
+    limit, the result on its branch a fraction of a turn further) moved back by whole turns:
+    the same rotations, in the range a file holds."""
+    columns = clip.skeleton.rotation_columns()
+    angles = clip.motion[:, columns]
+    if not angles.size:
+        return clip
+    over = np.abs(angles).max(axis=0) > np.deg2rad(MAX_VALUE)
+    if not over.any():
+        return clip
+    centre = 0.5 * (angles[:, over].max(axis=0) + angles[:, over].min(axis=0))
+    motion = clip.motion.copy()
+    motion[:, columns[over]] -= 2 * np.pi * np.round(centre / (2 * np.pi))
+    return clip.with_motion(motion)
 
 
 def analysed_poses(pair: PreparedPair, clip: Clip) -> Poses:

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..align.modes import sample_frames
+from ..cleanup.limits import BlockBasis
 from ..errors import PcaBlendError
 from ..rotations import so3
 from ..rotations.continuity import make_continuous, nearest_triples
@@ -180,17 +181,17 @@ class TangentSpace:
                 matrix_to_euler(rotations[:, joints], order), order)
         return Poses(angles, rotations)
 
-    def limit_basis(self, *rows: np.ndarray) -> np.ndarray:
-        """(K, K) orthonormal: each joint's principal axes over ``rows`` (both inputs), so that
-        joint limits hold a knee along the axis it bends about rather than along x, y and z;
-        lone Euler channels keep their own axis."""
+    def limit_basis(self, *rows: np.ndarray) -> BlockBasis:
+        """Each joint's principal axes over ``rows`` (both inputs), so that joint limits hold
+        a knee along the axis it bends about rather than along x, y and z; lone Euler
+        channels keep their own axis."""
         stacked = np.concatenate(rows, axis=0)
-        basis = np.eye(self.layout.channel_count)
+        blocks = []
         for columns in self.layout.triple_columns:
             values = stacked[:, columns] - stacked[:, columns].mean(axis=0)
             _, vectors = np.linalg.eigh(values.T @ values)
-            basis[np.ix_(columns, columns)] = vectors[:, ::-1]
-        return basis
+            blocks.append((np.asarray(columns), vectors[:, ::-1]))
+        return BlockBasis(tuple(blocks))
 
     def coordinate_labels(self) -> tuple[str, ...]:
         labels = list(self.layout.labels)

@@ -12,6 +12,12 @@ from ..errors import PcaBlendError
 POSITION_CHANNELS = ("Xposition", "Yposition", "Zposition")
 ROTATION_CHANNELS = ("Xrotation", "Yrotation", "Zrotation")
 
+# Largest magnitude of a channel value (file units, degrees) pca_blend reads or writes. Blender
+# keeps bones and keys in float32, which resolves 0.06 units or 0.1 degrees at 1e6 and
+# overflows at 3.4e38 (bones collapse, keys turn into inf): a larger number is noise, not
+# motion capture.
+MAX_VALUE = 1e6
+
 # The largest skeletons pca_blend takes: joints in all, and joints from the root down to the
 # deepest (the root is at depth 1). Twice the joints of a full body-and-face game rig, and
 # ten times the nesting of its longest chain (a tail or a tentacle of 20-30 bones); every step
