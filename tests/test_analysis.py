@@ -33,9 +33,13 @@ def correlated_clips(frames_a: int, frames_b: int, constant: tuple[int, ...], se
     return clips[0], clips[1]
 
 
-@pytest.fixture(params=["full_rank", "constant_channels"])
+@pytest.fixture(params=["full_rank", "constant_channels", "fewer_frames_than_channels"])
 def clips(request):
-    """(A, B) with F_A = 80, F_B = 70, once without and once with 3 constant channels."""
+    """(A, B) with F_A = 80, F_B = 70, once without and once with 3 constant channels; and
+    with F_A = 5, F_B = 4, fewer frames than channels (the analysis then goes through the
+    N x N Gram matrix, as for a big rig)."""
+    if request.param == "fewer_frames_than_channels":
+        return correlated_clips(5, 4, (), seed=11)
     constant = CONSTANT_COLUMNS if request.param == "constant_channels" else ()
     return correlated_clips(80, 70, constant, seed=11)
 
@@ -381,3 +385,65 @@ def test_fit_pca_rejects_array_that_is_not_two_dimensional():
 def test_analysis_rejects_mismatched_shapes():
     with pytest.raises(PcaBlendError, match="eigenvectors"):
         Analysis(mean=np.zeros(3), eigenvalues=np.zeros(3), eigenvectors=np.eye(2))
+
+
+# --- fewer frames than channels: a big rig ------------------------------------------------
+
+
+def test_fewer_frames_than_channels_give_the_eigenvalues_of_the_covariance():
+    a, b = correlated_clips(6, 5, CONSTANT_COLUMNS, seed=2)
+    analysis = fit_pca(a, b)
+    reference = np.linalg.eigvalsh(np.cov(np.vstack([a, b]), rowvar=False))[::-1]
+    reference[reference < 1e-12 * reference[0]] = 0.0
+    assert np.allclose(analysis.eigenvalues, reference, rtol=0, atol=1e-12)
+    assert np.count_nonzero(analysis.eigenvalues) == 9  # the varying channels (N - 1 = 10 would allow one more)
+
+
+def test_components_past_the_rank_complete_the_basis_orthonormally():
+    a, b = correlated_clips(3, 3, (), seed=7)  # rank 5 of K = 12
+    analysis = fit_pca(a, b)
+    e = analysis.eigenvectors
+    assert np.allclose(e.T @ e, np.eye(CHANNELS), rtol=0, atol=1e-12)
+    rows = correlated_clips(9, 9, (), seed=8)[0]  # frames outside the fit: every direction counts
+    for n in range(CHANNELS + 1):
+        expected = (rows - analysis.mean) @ e[:, :n] @ e[:, :n].T
+        assert np.allclose(analysis.top_centered(rows, n), expected, rtol=0, atol=1e-12), n
+        assert np.allclose(analysis.projector_top(n), e[:, :n] @ e[:, :n].T, rtol=0, atol=1e-12), n
+
+
+def test_an_analysis_of_6000_channels_never_forms_a_k_by_k_matrix():
+    """K = 6,000 (a rig of 2,000 joints) from 60 frames: a K x K matrix alone is 288 MB."""
+    import tracemalloc
+
+    rng = np.random.default_rng(3)
+    channels = 6000
+    latent = rng.normal(size=(60, 8))
+    a, b = np.split(latent @ rng.normal(size=(8, channels)) + 0.01 * rng.normal(size=(60, channels)), 2)
+    tracemalloc.start()
+    try:
+        analysis = fit_pca(a, b)
+        terms = [analysis.top(a, 5), analysis.rest(b, 5), analysis.top(b, 59), analysis.rest(a, 5990)]
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert peak < 100e6, f"{peak / 1e6:.0f} MB"
+    assert "eigenvectors" not in vars(analysis)
+    assert np.allclose(terms[0] + analysis.rest(a, 5) - analysis.mean, a, rtol=0, atol=1e-12)
+    # Past the rank (59), the components are the completion: n = 5990 keeps all of the fit's variance.
+    assert np.allclose(terms[3], np.tile(analysis.mean, (len(a), 1)), rtol=0, atol=1e-9)
+    leading = analysis.eigenvectors[:, :5]
+    assert np.allclose(terms[1] - analysis.mean, (b - analysis.mean) - (b - analysis.mean) @ leading @ leading.T,
+                       rtol=0, atol=1e-12)
+
+
+def test_from_leading_refuses_eigenvalues_past_its_vectors():
+    with pytest.raises(PcaBlendError, match="every eigenvalue after the m-th 0"):
+        Analysis.from_leading(np.zeros(4), np.array([2.0, 1.0, 0.5, 0.0]), np.eye(4)[:, :2])
+
+
+def test_an_analysis_cannot_be_changed():
+    analysis = fit_pca(*correlated_clips(5, 4, (), seed=1))
+    with pytest.raises(AttributeError, match="read-only"):
+        analysis.mean = np.zeros(CHANNELS)
+    with pytest.raises(ValueError):
+        analysis.eigenvectors[0, 0] = 1.0

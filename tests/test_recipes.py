@@ -1,6 +1,7 @@
 """Recipes (METHOD.md step 6): the grammar, the presets eq9-eq13 and what they give."""
 
 import ast
+import re
 from pathlib import Path
 
 import numpy as np
@@ -420,3 +421,93 @@ def test_evaluation_rejects_n_above_k(blend_case):
     message = f"n must be between 0 and K={CHANNELS}, got {CHANNELS + 1}"
     with pytest.raises(PcaBlendError, match=message):
         evaluate_recipe(parse_recipe("eq9"), analysis, a, b, CHANNELS + 1)
+
+
+# --- bounds: length, nesting and the size of a message ------------------------------------
+
+LONGEST_MESSAGE = 300  # what the batch command and the panel show in full
+
+
+def _in_limits(message: str) -> None:
+    assert len(message) <= LONGEST_MESSAGE, (len(message), message)
+    assert "Traceback" not in message and "RecursionError" not in message
+
+
+@pytest.mark.parametrize("text", [
+    "(" * 400 + "A" + ")" * 400,
+    "-" * 999 + "A",
+    "+-" * 300 + "A",
+    "(-" * 60 + "A" + ")" * 60,
+], ids=["400 parentheses", "999 minus signs", "600 signs", "120 levels, mixed"])
+def test_nesting_past_100_levels_is_refused_at_the_101st(text):
+    message = error_message(text)
+    _in_limits(message)
+    first = message.split("\n")[0]
+    assert re.fullmatch(r"recipe of [\d,]+ characters: nested more than 100 levels deep "
+                        r"\(each '\(' and each sign opens one\) at column 101", first), first
+
+
+def test_100_levels_of_parentheses_and_signs_parse():
+    assert parse_recipe("(" * 100 + "A" + ")" * 100).coefficients == {"A": 1.0}
+    assert parse_recipe("-" * 100 + "A").coefficients == {"A": 1.0}
+    assert parse_recipe("(-" * 50 + "B.top" + ")" * 50).coefficients == {"B.top": 1.0}
+
+
+def test_the_deepest_recipe_needs_little_of_the_stack():
+    """100 levels take about 300 frames: the parser never comes near Python's recursion limit."""
+    import sys
+
+    depth = len(__import__("inspect").stack())
+    previous = sys.getrecursionlimit()
+    sys.setrecursionlimit(depth + 400)
+    try:
+        assert parse_recipe("(" * 100 + "A" + ")" * 100).coefficients == {"A": 1.0}
+        with pytest.raises(PcaBlendError, match="nested more than 100 levels"):
+            parse_recipe("(" * 4000 + "A" + ")" * 4000)
+    finally:
+        sys.setrecursionlimit(previous)
+
+
+def test_a_recipe_of_10000_characters_parses_and_one_more_is_refused():
+    longest = "A" + " + A" * 2499 + " " * 3  # 10,000 characters
+    assert len(longest) == recipes.MAX_RECIPE_CHARACTERS
+    assert parse_recipe(longest).coefficients == {"A": 2500.0}
+    message = error_message(longest + " ")
+    _in_limits(message)
+    assert message == ("recipe of 10,001 characters ('A + A + A + A + A + A + A + A + A + A + '…) is too long: "
+                       "pca_blend reads recipes of at most 10,000 characters")
+
+
+@pytest.mark.parametrize("text, column", [
+    ("A + " * 2000 + "C" + " + A" * 400, 8001),
+    ("A +" + " A +" * 2000, 8003),
+    ("(" * 30 + "A" * 9000, 31),
+    ("A + B" + " " * 9000 + "2", 9006),
+    ("x" * 9999, 1),
+], ids=["unknown name in the middle", "trailing sign", "a long name", "far apart", "one long name"])
+def test_errors_in_long_recipes_show_a_window_around_the_column(text, column):
+    message = error_message(text)
+    _in_limits(message)
+    first, shown, caret = message.split("\n")
+    assert first.startswith(f"recipe of {len(text):,} characters: ") and first.endswith(f"at column {column}")
+    # The caret stands under the offending character of the window, the cut ends marked.
+    window = shown[2:]
+    at = caret.index("^") - 2
+    start = max(0, column - 1 - recipes.CONTEXT_CHARACTERS)
+    assert window[at] == text[column - 1]
+    assert window.startswith("…") == (start > 0)
+    assert window.endswith("…") == (column + recipes.CONTEXT_CHARACTERS < len(text))
+    assert window.strip("…") == text[start:column + recipes.CONTEXT_CHARACTERS]
+
+
+def test_long_tokens_are_cut_in_messages():
+    message = error_message("A + " + "y" * 5000)
+    _in_limits(message)
+    assert "unknown name 'yyyyyyyyyyyyyyyyyyyyyyyyyyyyyyyyyyyyyyyy'… (5,000 characters)" in message
+
+
+def test_a_long_recipe_that_cancels_is_named_by_its_start():
+    message = error_message("A - A + " * 1000 + "B - B")
+    _in_limits(message)
+    assert message == ("recipe of 8,005 characters ('A - A + A - A + A - A + A - A + A - A + '…): the terms cancel out, "
+                       "nothing is left to blend")

@@ -141,10 +141,12 @@ def write_bvh(clip: Clip, path: str | os.PathLike, *, force: bool = False) -> No
 
 
 def _decoded_chunks(handle: BinaryIO, path: str) -> Iterator[str]:
-    """The file's text, chunk by chunk, as UTF-8 (a leading byte order mark dropped).
+    """The file's text, chunk by chunk, as UTF-8.
 
     Each chunk is checked as it arrives, so that binary data, UTF-16 and NUL characters are
-    refused at the first chunk that holds them rather than after reading the whole file.
+    refused at the first chunk that holds them rather than after reading the whole file; the
+    text before the first bad byte or NUL is given first, so that the parser finds any error
+    there first (errors come in the order of the file).
     """
     decoder = codecs.getincrementaldecoder("utf-8")("strict")
     offset = 0  # bytes read before the current chunk
@@ -156,16 +158,23 @@ def _decoded_chunks(handle: BinaryIO, path: str) -> Iterator[str]:
             raise PcaBlendError(f"{path}: cannot read: {error.strerror or error}") from error
         if first and data[:2] in (b"\xff\xfe", b"\xfe\xff"):  # the byte order mark of UTF-16
             raise PcaBlendError(f"{path}: the file is UTF-16; save it as UTF-8")
+        first = False
         pending = len(decoder.getstate()[0])  # bytes of a character split over two chunks
         try:
             text = decoder.decode(data, final=not data)
+            bad_byte = None
         except UnicodeDecodeError as error:
-            at = offset - pending + error.start
-            raise PcaBlendError(f"{path}: not a text file (bad byte at offset {at})") from error
-        first = False
-        if "\x00" in text:  # e.g. UTF-16 without a BOM, which decodes as UTF-8 with a NUL per letter
+            # error.object is the pending bytes and this chunk: what precedes the bad byte is valid.
+            text = error.object[: error.start].decode("utf-8")
+            bad_byte = PcaBlendError(f"{path}: not a text file (bad byte at offset {offset - pending + error.start})")
+        nul = text.find("\x00")
+        if nul >= 0:  # e.g. UTF-16 without a BOM, which decodes as UTF-8 with a NUL per letter
+            yield text[:nul]
             raise PcaBlendError(
                 f"{path}: not a text file (it holds NUL characters; save UTF-16 files as UTF-8)")
+        if bad_byte is not None:
+            yield text
+            raise bad_byte
         offset += len(data)
         if not data:
             return
