@@ -476,9 +476,9 @@ def test_mutated_files_read_and_blend_or_fail_with_an_error_naming_the_file(kind
 
 CHUNK = 50
 SCALE_FAMILIES = {  # family -> number of cases
-    "random skeletons": 400,
-    "random skeletons, damaged": 600,
-    "extra joints on the walk": 100,  # the slowest: a gait of up to 60 joints each
+    "random skeletons": 450,
+    "random skeletons, damaged": 650,
+    "extra joints on the walk": 100,  # the slowest: a whole gait of up to 60 joints each
     "sources, damaged bytes": 300,
     "sources, many edits": 300,
 }
@@ -647,10 +647,11 @@ COMMAND_CASES = [
 ]
 
 
-def run_batch(args: list, tmp_path: Path) -> subprocess.CompletedProcess:
-    """`python -m pca_blend ARGS` as a user runs it, with Blender's user folders in ``tmp_path``."""
+def run_batch(args: list, tmp_path: Path, env: dict | None = None) -> subprocess.CompletedProcess:
+    """`python -m pca_blend ARGS` as a user runs it, with Blender's user folders in ``tmp_path``
+    (and ``env`` added to the environment)."""
     pytest.importorskip("bpy")
-    env = dict(os.environ, BLENDER_USER_RESOURCES=str(tmp_path / "blender_user"), PYTHONPATH=str(ROOT))
+    env = dict(os.environ, BLENDER_USER_RESOURCES=str(tmp_path / "blender_user"), PYTHONPATH=str(ROOT), **(env or {}))
     return subprocess.run([sys.executable, "-m", "pca_blend", *map(str, args)], cwd=ROOT, env=env,
                           capture_output=True, text=True, timeout=COMMAND_TIMEOUT)
 
@@ -746,3 +747,109 @@ def test_a_layout_only_the_reader_understands_does_not_crash_the_command(tmp_pat
     result = run_batch([SAMPLE_DIR / "walk_a.bvh", mutated, "-o", out / "out.bvh"], tmp_path)
     assert "Traceback" not in result.stderr, result.stderr
     assert result.returncode == 0, result.stderr
+
+
+# --- level 2 at scale: a sample of the generated cases through the batch command ----------
+
+BATCH_SAMPLE = 100
+
+
+def batch_sample(importable) -> list[tuple[str, int]]:
+    """(family, index): BATCH_SAMPLE cases spread evenly over the generated families, each
+    with a partner the batch command takes (``importable(clip)`` raises PcaBlendError for one
+    it refuses: Blender's importer takes 0 or 3 rotation channels a joint), so that a refusal
+    is the case's own."""
+    per_family = BATCH_SAMPLE // len(SCALE_FAMILIES)
+    sample = []
+    for family, count in SCALE_FAMILIES.items():
+        index = 0
+        for start in np.linspace(0, count - 1, per_family).round().astype(int):
+            index = max(index, int(start))
+            while True:
+                try:
+                    importable(scale_case(family, index)[2])
+                    break
+                except PcaBlendError:
+                    index += 1
+            sample.append((family, index))
+            index += 1
+    return sample
+
+
+def _digest(path: Path) -> str:
+    import hashlib
+
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _batch_case(family: str, index: int, folder: Path) -> dict:
+    """Write one generated case's files into ``folder``; what the command must do with them."""
+    label, data, partner, as_a = scale_case(family, index)
+    mutated = folder / f"case_{index}.bvh"
+    mutated.write_bytes(data)
+    if family.startswith("sources"):
+        partner_path = Path(partner.source)
+    else:
+        partner_path = folder / "partner.bvh"
+        partner_path.write_text(format_bvh(partner))
+    out, temp = folder / "out", folder / "tmp"
+    out.mkdir()
+    temp.mkdir()
+    expected = outcome(mutated, partner, roles=("a",) if as_a else ("b",))  # what the core says
+    pair = [mutated, partner_path] if as_a else [partner_path, mutated]
+    return dict(label=f"{family} {index} ({label})", mutated=mutated, inputs=pair, out=out, temp=temp,
+                expected=expected, digests=[_digest(path) for path in pair],
+                args=[*pair, "-o", out / "out.bvh", "--report", out / "r.json"])
+
+
+def _check_batch_case(case: dict, result: subprocess.CompletedProcess) -> str:
+    """Exit 0 with the outputs, or exit 2 with one line naming the file (always when the core
+    refuses the case; the batch command refuses more, e.g. layouts Blender's importer cannot
+    take, then naming either input: both share the layout); never a traceback; the inputs
+    unchanged; no other file left in the output or temporary folders. Returns 'ok' or
+    'refused'."""
+    assert "Traceback" not in result.stderr, result.stderr
+    assert [_digest(path) for path in case["inputs"]] == case["digests"], "an input changed"
+    assert sorted(p.name for p in case["temp"].iterdir()) == [], "files left in the temporary folder"
+    if case["expected"] == "refused":
+        assert_refused_cleanly(result, case["mutated"], case["out"])
+        return "refused"
+    if result.returncode == 2:
+        assert_refused_cleanly(result, case["inputs"][0] if case["inputs"][0].name in result.stderr
+                               else case["inputs"][1], case["out"])
+        return "refused"
+    assert result.returncode == 0, result.stderr
+    assert sorted(p.name for p in case["out"].iterdir()) == ["out.bvh", "r.json"]
+    assert np.isfinite(read_bvh(case["out"] / "out.bvh").motion).all()
+    return "ok"
+
+
+@pytest.mark.blender
+@pytest.mark.slow
+def test_a_sample_of_the_generated_cases_through_the_batch_command(tmp_path):
+    """BATCH_SAMPLE of the generated cases as a user meets them: `python -m pca_blend`, two at
+    a time, each with its own temporary folder."""
+    pytest.importorskip("bpy")  # here, on the main thread: bpy must not be imported by a worker
+    from pca_blend.blender.pipeline import check_importable
+
+    cases = []
+    for family, index in batch_sample(check_importable):
+        folder = tmp_path / f"{family.replace(' ', '_').replace(',', '')}_{index}"
+        folder.mkdir()
+        cases.append(_batch_case(family, index, folder))
+    assert len(cases) == BATCH_SAMPLE
+    assert {case["expected"] for case in cases} == {"ok", "refused"}
+
+    def run(case):
+        return run_batch(case["args"], case["out"].parent, env={"TMPDIR": str(case["temp"])})
+
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        results = list(pool.map(run, cases))
+    problems, tally = [], {"ok": 0, "refused": 0}
+    for case, result in zip(cases, results):
+        try:
+            tally[_check_batch_case(case, result)] += 1
+        except AssertionError as error:
+            problems.append(f"{case['label']}: {str(error)[:600]}")
+    assert not problems, f"{len(problems)} of {len(cases)} cases:\n\n" + "\n\n".join(problems)
+    assert tally["ok"] >= 10 and tally["refused"] >= 10, tally  # both ways are taken
