@@ -99,3 +99,22 @@ def test_a_block_basis_acts_as_its_dense_matrix():
     by_matrix = clamp_to_inputs(3 * values, a, b, 2.0, dense)
     np.testing.assert_allclose(by_blocks.values, by_matrix.values, rtol=0, atol=1e-12)
     assert by_blocks.held == by_matrix.held > 0
+
+
+def test_forward_kinematics_of_some_joints_is_that_of_all_on_them_and_their_ancestors():
+    from pca_blend.core.motion.kinematics import joint_transforms
+    from pca_blend.core.motion.roots import ancestors
+
+    walk = big_rig(read_bvh(SAMPLE_DIR / "walk_a.bvh"), 80, 30)
+    wanted = [walk.skeleton.joint_index("LeftFoot"), walk.skeleton.joint_index("Extra0020"), None]
+    positions, orientations = joint_transforms(walk)
+    some_positions, some_orientations = joint_transforms(walk, wanted)
+    done = {j for j in wanted if j is not None}
+    done |= {a for j in list(done) for a in ancestors(walk.skeleton, j)}
+    assert len(done) == 21 + 4 + 3  # Extra0020 and the 20 links above it, Head to Hips, LeftUpLeg to LeftFoot
+    for index in range(len(walk.skeleton.joints)):
+        if index in done:
+            np.testing.assert_array_equal(some_positions[:, index], positions[:, index])
+            np.testing.assert_array_equal(some_orientations[:, index], orientations[:, index])
+        else:
+            assert np.isnan(some_positions[:, index]).all() and np.isnan(some_orientations[:, index]).all()

@@ -325,13 +325,19 @@ def _write_leg(motion: np.ndarray, columns, frames: np.ndarray, locals_) -> None
         motion[block] = nearest_triples(local, order, motion[block])
 
 
+def _leg_joints(feet) -> list[int | None]:
+    """The joints of the legs (hip, knee, ankle, toe): forward kinematics needs only these
+    and the joints above them."""
+    return [j for foot in feet for j in (foot.hip, foot.knee, foot.ankle, foot.toe)]
+
+
 def _keep_out_of_floor(clip: Clip, feet, leg_columns, contacts: np.ndarray, floor: np.ndarray, allowed: float,
                        up: np.ndarray, lift: np.ndarray) -> np.ndarray:
     """Motion of ``clip`` with every foot off its contact runs raised to at most ``allowed``
     below its floor: on such frames the ankle's point is its own raised by what the foot sinks
     beyond the allowance, the hip and knee turn to reach it, and the foot keeps its global
     orientation. ``lift`` (F, feet) records the raise."""
-    positions, orientations = joint_transforms(clip)
+    positions, orientations = joint_transforms(clip, _leg_joints(feet))
     motion = clip.motion.copy()
     for k, foot in enumerate(feet):
         sink = _sink(positions[:, foot.ankle], foot_points(clip, foot)[:, 1], floor[k], up)
@@ -373,7 +379,7 @@ def _planted_poses(clip: Clip, positions, orientations, feet, plans, floor: np.n
     targets = np.full(shape + (3,), np.nan)
     goals = np.broadcast_to(np.eye(3), shape + (3, 3)).copy()
     lift = np.zeros(shape)
-    base_positions, base_orientations = joint_transforms(base) if base is not None else (None, None)
+    base_positions, base_orientations = joint_transforms(base, _leg_joints(feet)) if base is not None else (None, None)
     for k, (foot, plan) in enumerate(zip(feet, plans)):
         ankle, orientation = positions[:, foot.ankle], orientations[:, foot.ankle]
         toe = foot_points(clip, foot)[:, 1]
@@ -481,7 +487,7 @@ def lock_feet(
     floor = ground_levels(clip, feet, up) if floor is None else _checked_floor(floor, feet)
     allowed = max_sink * leg
 
-    positions, orientations = joint_transforms(clip)
+    positions, orientations = joint_transforms(clip, _leg_joints(feet) + [root])
     plans = [_plan(contacts[:, k], ease_frames) for k in range(len(feet))]
     if base is not None and (base.frame_count != frame_count or base.skeleton.joint_names != clip.skeleton.joint_names):
         raise PcaBlendError(f"the base clip {base.name!r} does not have the frames and joints of {clip.name!r}")

@@ -31,13 +31,13 @@ ACCELERATION_PERCENTILE = 95.0
 def root_vertical_acceleration(clip: Clip, root: int | None = None, up: str = "y") -> np.ndarray:
     """(F - 2,) |second difference| of the root joint's world height per s², file units."""
     root = top_joint(clip.skeleton) if root is None else root
-    height = joint_transforms(clip)[0][:, root] @ up_vector(up)
+    height = joint_transforms(clip, [root])[0][:, root] @ up_vector(up)
     return np.abs(np.diff(height, 2)) / clip.frame_time**2
 
 
 def knee_angular_speed(clip: Clip, feet: tuple[Foot, ...]) -> np.ndarray:
     """(F - 1, feet) turn of each knee's local rotation from one frame to the next, °/s."""
-    orientations = joint_transforms(clip)[1]
+    orientations = joint_transforms(clip, [foot.knee for foot in feet])[1]
     speeds = []
     for foot in feet:
         parent = clip.skeleton.joints[foot.knee].parent

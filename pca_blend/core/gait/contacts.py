@@ -56,7 +56,7 @@ class FootSkate:
 
 def _feet_points(clip: Clip, feet: Sequence[Foot]) -> np.ndarray:
     """(F, len(feet), 2, 3) global ankle and toe points of each foot, one FK pass."""
-    positions, orientations = joint_transforms(clip)
+    positions, orientations = joint_transforms(clip, [j for foot in feet for j in (foot.ankle, foot.toe)])
     result = np.empty((clip.frame_count, len(feet), 2, 3))
     for k, foot in enumerate(feet):
         result[:, k, 0] = positions[:, foot.ankle]

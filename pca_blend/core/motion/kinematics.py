@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 import numpy as np
 
 from ..rotations.euler import axis_rotation
@@ -36,20 +38,32 @@ def parent_orientations(clip: Clip, index: int, motion: np.ndarray | None = None
     return orientation
 
 
-def joint_transforms(clip: Clip) -> tuple[np.ndarray, np.ndarray]:
-    """Global positions (F, J, 3) and orientations (F, J, 3, 3) of every joint.
+def joint_transforms(clip: Clip, joints: Iterable[int | None] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Global positions (F, J, 3) and orientations (F, J, 3, 3) of every joint, or only of
+    ``joints`` and their ancestors (the others NaN: a rig of thousands of joints has a few
+    that the feet need; None entries are skipped).
 
     A joint's local translation is its OFFSET, except that position channels, where a joint
     has them, replace the matching OFFSET component (BVH semantics: the root's channels are
     its position; CMU 142_* files repeat the OFFSET in every joint's position channels).
     Rotation channels compose in file order (R = R_c0 @ R_c1 @ R_c2, column vectors).
     """
-    joints = clip.skeleton.joints
+    skeleton = clip.skeleton
     frame_count = clip.frame_count
-    positions = np.zeros((frame_count, len(joints), 3))
-    orientations = np.zeros((frame_count, len(joints), 3, 3))
+    needed = range(len(skeleton.joints))
+    if joints is not None:
+        wanted = set()
+        for joint in joints:
+            while joint is not None and joint >= 0 and joint not in wanted:
+                wanted.add(joint)
+                joint = skeleton.joints[joint].parent
+        needed = sorted(wanted)
+    fill = 0.0 if joints is None else np.nan
+    positions = np.full((frame_count, len(skeleton.joints), 3), fill)
+    orientations = np.full((frame_count, len(skeleton.joints), 3, 3), fill)
     # Joints come in file (depth-first) order, so a parent is always done before its children.
-    for index, joint in enumerate(joints):
+    for index in needed:
+        joint = skeleton.joints[index]
         translation = np.broadcast_to(np.asarray(joint.offset, dtype=float), (frame_count, 3)).copy()
         for column, channel in zip(clip.skeleton.channel_columns(index), joint.channels):
             if channel in POSITION_CHANNELS:
