@@ -37,15 +37,19 @@ def test_names_for_blender_and_json_are_valid_unicode():
         text.encode("utf-8")  # would raise for a lone surrogate
 
 
-def test_a_long_recipe_error_is_cut_to_300_characters_keeping_its_column():
+def test_a_long_error_is_cut_to_300_characters_keeping_its_column():
+    message = "recipe 'A+" + "A+" * 4000 + ")': unexpected ')' at column 8001"
+    cut = cut_message(message)
+    assert len(cut) == 300 and "\n" not in cut
+    assert cut.startswith("recipe 'A+A+") and cut.endswith("')' at column 8001")
+
+
+def test_a_long_recipe_error_stays_short_and_keeps_its_column():
     text = "A+" * 2000 + ")"
     with pytest.raises(PcaBlendError) as caught:
         parse_recipe(text)
-    message = str(caught.value)
-    assert len(message) > 8000 and "at column 4001" in message
-    cut = cut_message(message)
-    assert len(cut) == 300 and "\n" not in cut
-    assert cut.startswith("recipe 'A+A+") and cut.endswith("')' at column 4001")
+    first_line = str(caught.value).splitlines()[0]
+    assert len(first_line) <= 300 and "at column 4001" in first_line
 
 
 def test_a_message_that_fits_stays_whole_and_a_column_near_the_start_stays_too():
