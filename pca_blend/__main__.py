@@ -7,6 +7,6 @@ from .core.io import interrupts
 # Before numpy and bpy load (seconds): a Ctrl-C even then ends with one line, not a traceback.
 interrupts.install()
 
-from .cli import main, script_arguments  # noqa: E402  (after the handlers, on purpose)
+from .cli import leave, main, script_arguments  # noqa: E402  (after the handlers, on purpose)
 
-sys.exit(main(script_arguments(sys.argv)))
+leave(main(script_arguments(sys.argv)))

@@ -1,7 +1,12 @@
 """The batch command: the panel's pipeline from a shell, under the bpy module or Blender.
 
     python -m pca_blend A.bvh B.bvh -o OUT.bvh [options]
+    python -m pca_blend walk.glb walk.glb --action-a Walk --action-b Run -o OUT.fbx [options]
     blender -b --python pca_blend/batch.py -- A.bvh B.bvh -o OUT.bvh [options]
+
+A and B may be .bvh, .fbx, .glb/.gltf or .blend files (`blender.files`: the armature and the
+action of each chosen with --armature-a/-b and --action-a/-b where a file has several); the
+output's extension picks the writer: .bvh, .glb, .gltf, .fbx or .blend (`blender.writers`).
 
 Exit status 0 on success, 2 on bad input (one line on stderr, no traceback), 128 + the signal
 for SIGINT, SIGTERM and SIGHUP (130, 143, 129: one line, every temporary file removed). Every
@@ -19,13 +24,14 @@ import os
 import sys
 import time
 import warnings
+from typing import NoReturn
 
 import numpy as np
 
 from . import __version__
 from .core.io import interrupts, temporaries
 from .core.io.atomic import check_free_space, check_writable, staged_outputs
-from .core.io.inputs import check_frames, check_input_file
+from .core.io.inputs import check_frames
 from .core.io.messages import cut_message, json_text, quote
 from .core.io.paths import check_outputs_apart
 from .core.align.modes import ALIGN_MODES
@@ -39,6 +45,7 @@ from .core.progress import StderrProgress
 from .core.method.recipes import PRESETS, parse_recipe
 from .core.method.figures import blend_figures
 from .core.io.report import build_report, report_json
+from .core.io.formats import check_input, input_kind, output_kind
 
 EXIT_OK = 0
 EXIT_BAD_INPUT = 2
@@ -49,6 +56,11 @@ EXIT_BAD_INPUT = 2
 _BVH_BYTES_PER_VALUE = 26
 _BLEND_BYTES_PER_KEY = 150
 _FIXED_BYTES = {"bvh": 1 << 20, "blend": 8 << 20, "report": 4 << 20, "preview": 8 << 20}
+# glTF keeps per joint and frame 10 floats (translation, rotation, scale) and the times; FBX 9
+# curves of 8-byte times and values; a .gltf holds its buffers in base64 (4/3); the base rig's
+# meshes and images come along, so the inputs' sizes are added to these.
+_GLTF_BYTES_PER_JOINT_FRAME = 48
+_FBX_BYTES_PER_JOINT_FRAME = 160
 
 
 class _ArgumentParser(argparse.ArgumentParser):
@@ -59,11 +71,23 @@ class _ArgumentParser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     parser = _ArgumentParser(
         prog="pca_blend",
-        description="Blend two BVH clips with PCA (Jung & Lee) and write the result.",
+        description="Blend two motions with PCA (Jung & Lee) and write the result. A and B may be BVH, FBX, "
+                    "glTF (.glb, .gltf) or .blend files; the output's extension picks its kind.",
     )
-    parser.add_argument("clip_a", metavar="A.bvh", help="clip A")
-    parser.add_argument("clip_b", metavar="B.bvh", help="clip B")
-    parser.add_argument("-o", "--output", required=True, metavar="OUT.bvh", help="the blended clip")
+    parser.add_argument("clip_a", metavar="A", help="clip A: a .bvh, .fbx, .glb, .gltf or .blend file")
+    parser.add_argument("clip_b", metavar="B", help="clip B (may be A's file, with another --action-b)")
+    parser.add_argument("-o", "--output", required=True, metavar="OUT",
+                        help="the blended clip: .bvh, .glb, .gltf, .fbx (the base rig with the result action "
+                             "only) or .blend (the whole Blender file)")
+    for letter in ("a", "b"):
+        parser.add_argument(f"--action-{letter}", metavar="NAME",
+                            help=f"the action of {letter.upper()}'s file to blend (default: the file's only one)")
+        parser.add_argument(f"--armature-{letter}", metavar="NAME",
+                            help=f"the armature of {letter.upper()}'s file (default: its only one, or the only "
+                                 "one its actions animate)")
+    parser.add_argument("--onto-base", action="store_true",
+                        help="bake the result onto the base rig itself, as a new action on a new NLA track "
+                             "(default: onto a new armature copied from it)")
     parser.add_argument("--recipe", default=DEFAULT_RECIPE,
                         help=f"{'|'.join(PRESETS)} or an expression such as \"A.top + B.rest - mean\" "
                              f"(default {DEFAULT_RECIPE})")
@@ -132,12 +156,18 @@ def _check_request(args) -> None:
     outputs = _outputs(args)
     if any(not path.strip() for path in outputs.values()):
         raise PcaBlendError("an output path is empty")
+    output_kind(args.output)
+    for flag, name in (("--action-a", args.action_a), ("--action-b", args.action_b),
+                       ("--armature-a", args.armature_a), ("--armature-b", args.armature_b)):
+        if name is not None and not name.strip():
+            raise PcaBlendError(f"{flag} needs a name")
     for path in (args.clip_a, args.clip_b):
-        check_input_file(path)
+        check_input(path)
     check_outputs_apart({"A": args.clip_a, "B": args.clip_b}, outputs)
     for flag, path in outputs.items():
         # Blender saves through "NAME@" beside its target: that name must fit the file system too.
-        check_writable(path, force=args.force, side_names=("@",) if flag == "--save-blend" else ())
+        saved_by_blender = flag == "--save-blend" or (flag == "-o" and output_kind(path) == ".blend")
+        check_writable(path, force=args.force, side_names=("@",) if saved_by_blender else ())
 
 
 def _outputs(args) -> dict[str, str]:
@@ -151,13 +181,53 @@ def _check_room(args, clip_a, clip_b) -> None:
     base = clip_a if args.base == "a" else clip_b
     values = base.frame_count * base.motion.shape[1]
     keys = (clip_a.frame_count + clip_b.frame_count + base.frame_count) * base.motion.shape[1]
+    joint_frames = base.frame_count * len(base.skeleton.joints)
+    inputs = sum(_size(path) for path in {args.clip_a, args.clip_b})
+    blend = _FIXED_BYTES["blend"] + _BLEND_BYTES_PER_KEY * keys + inputs
+    by_kind = {
+        "BVH": _FIXED_BYTES["bvh"] + _BVH_BYTES_PER_VALUE * values,
+        "glTF binary": _FIXED_BYTES["bvh"] + _GLTF_BYTES_PER_JOINT_FRAME * joint_frames + inputs,
+        "glTF": (_FIXED_BYTES["bvh"] + _GLTF_BYTES_PER_JOINT_FRAME * joint_frames + inputs) * 4 // 3,
+        "FBX": _FIXED_BYTES["bvh"] + _FBX_BYTES_PER_JOINT_FRAME * joint_frames + inputs,
+        ".blend": blend,
+    }
     estimates = {
-        "-o": _FIXED_BYTES["bvh"] + _BVH_BYTES_PER_VALUE * values,
-        "--save-blend": _FIXED_BYTES["blend"] + _BLEND_BYTES_PER_KEY * keys,
+        "-o": by_kind[output_kind(args.output)],
+        "--save-blend": blend,
         "--report": _FIXED_BYTES["report"],
         "--preview": _FIXED_BYTES["preview"],
     }
     check_free_space({path: estimates[flag] for flag, path in _outputs(args).items()})
+
+
+def _size(path: str) -> int:
+    try:
+        return os.stat(path).st_size
+    except OSError:
+        return 0
+
+
+def _check_clips(args, clip_a, clip_b) -> None:
+    """What the two clips allow of the request, before the analysis: one layout, room for
+    the outputs, the named feet, n at most K, a smoothing cut-off below Nyquist."""
+    from .core.motion.skeletons import check_same_layout
+
+    check_same_layout(clip_a, clip_b)
+    _check_room(args, clip_a, clip_b)
+    base_clip = clip_a if args.base == "a" else clip_b
+    if args.feet is not None:
+        from .core.gait.feet import find_feet
+        from .core.motion.axes import find_up_axis
+
+        find_feet(base_clip.skeleton, args.up or find_up_axis(base_clip.skeleton),
+                  [n.strip() for n in args.feet.split(",")])
+    K = clip_a.skeleton.rotation_columns().size
+    if args.n_components is not None and args.n_components > K:
+        raise PcaBlendError(f"--n must be between 0 and K={K}, got {args.n_components}")
+    nyquist = 0.5 / base_clip.frame_time
+    if args.smooth is not None and args.smooth >= nyquist:
+        raise PcaBlendError(f"--smooth {args.smooth:g} Hz must be below half the base clip's frame rate "
+                            f"({nyquist:g} Hz for {base_clip.source})")
 
 
 def run(args, progress=None) -> dict:
@@ -183,45 +253,41 @@ def run(args, progress=None) -> dict:
 
     import bpy  # the batch command drives Blender itself
 
-    from .blender import pipeline
+    from .blender import compat, files, pipeline, rigs, writers
+    from .blender.sources import check_distinct
 
     stage("read", 0.0)
-    clip_a = pipeline.read_checked(args.clip_a)
-    clip_b = pipeline.read_checked(args.clip_b)
-    # Fail on a skeleton mismatch or an impossible n before Blender does any work.
-    from .core.motion.skeletons import check_same_layout
-
-    check_same_layout(clip_a, clip_b)
-    _check_room(args, clip_a, clip_b)
-    if args.feet is not None:
-        from .core.gait.feet import find_feet
-        from .core.motion.axes import find_up_axis
-
-        base_skeleton = (clip_a if args.base == "a" else clip_b).skeleton
-        find_feet(base_skeleton, args.up or find_up_axis(base_skeleton), [n.strip() for n in args.feet.split(",")])
-    K = clip_a.skeleton.rotation_columns().size
-    if args.n_components is not None and args.n_components > K:
-        raise PcaBlendError(f"--n must be between 0 and K={K}, got {args.n_components}")
-    base_clip = clip_a if args.base == "a" else clip_b
-    nyquist = 0.5 / base_clip.frame_time
-    if args.smooth is not None and args.smooth >= nyquist:
-        raise PcaBlendError(f"--smooth {args.smooth:g} Hz must be below half the base clip's frame rate "
-                            f"({nyquist:g} Hz for {base_clip.source})")
+    # BVH files are read with the strict reader first: its messages name the file and line, and
+    # a pair of them is checked before Blender does any work, as 0.1 did.
+    clips = {path: pipeline.read_checked(path) for path in (args.clip_a, args.clip_b)
+             if input_kind(path) == "BVH"}
+    if len(clips) == 2 or (args.clip_a == args.clip_b and clips):
+        _check_clips(args, clips[args.clip_a], clips[args.clip_b])
     done("read")
 
     stage("import", 0.1)
-    pipeline.reset_to_empty_file()
     context = bpy.context
-    obj_a, obj_b = pipeline.import_bvh_pair(context, args.clip_a, args.clip_b, args.base)
+    loaded_a, loaded_b = files.load_inputs(context, args.clip_a, args.clip_b, clips)
+    source_a = files.pick_source(loaded_a, "A", args.armature_a, args.action_a)
+    source_b = files.pick_source(loaded_b, "B", args.armature_b, args.action_b)
+    check_distinct(source_a, source_b)
+    base_source, base_loaded = (source_a, loaded_a) if args.base == "a" else (source_b, loaded_b)
+    if base_loaded.clip is not None:  # a BVH base: the scene takes its rate, and both clips' range
+        frame_count = max(loaded.clip.frame_count if loaded.clip else 1 for loaded in (loaded_a, loaded_b))
+        pipeline.set_scene_timing(context.scene, base_loaded.clip, frame_count)
     done("import")
 
     stage("extract", 0.4)
-    source_a, source_b = pipeline.extract_clip(obj_a), pipeline.extract_clip(obj_b)
+    read = files.read_pair(context, loaded_a, loaded_b, source_a, source_b, args.base)
+    clip_a, clip_b = read.clip_a, read.clip_b
+    for note in read.notes:
+        sys.stderr.write(f"pca_blend: note: {note}\n")
+    _check_clips(args, clip_a, clip_b)
     done("extract")
 
     stage("analyze", 0.5)
     feet = None if args.feet is None else tuple(name.strip() for name in args.feet.split(","))
-    pair = prepare_pair(source_a, source_b, base=args.base, frame_count=args.frames, align=args.align,
+    pair = prepare_pair(clip_a, clip_b, base=args.base, frame_count=args.frames, align=args.align,
                         align_facing=args.align_facing, space=args.space, up=args.up, feet=feet)
     analysis = analyze_pair(pair)
     n = choose_n_components(analysis, args.n_components, args.sigma)
@@ -240,12 +306,25 @@ def run(args, progress=None) -> dict:
     done("figures")
 
     stage("bake", 0.6)
-    base_obj = obj_a if args.base == "a" else obj_b
-    result_obj = pipeline.bake_result(context, base_obj, result.clip)
+    base_obj = base_source.obj
+    if args.onto_base:
+        from .blender.onto_base import bake_onto_base  # to become blender.targets' own
+
+        action = bake_onto_base(context, base_source, result.clip, result.clip.name)
+        baked = writers.Result(base_obj, action, result.clip)
+    else:
+        if rigs.has_stored_skeleton(base_obj):  # a BVH: one key a frame from 1, as its import keys it
+            result_obj = pipeline.bake_result(context, base_obj, result.clip)
+        else:  # a rig: keyed on its action's timeline, at the result's rate there
+            frames = read.frames_a if args.base == "a" else read.frames_b
+            result_obj = pipeline.bake_result(context, base_obj, result.clip, first_frame=float(frames[0]),
+                                              frame_seconds=rigs.seconds_per_frame(base_obj, context.scene))
+        baked = writers.Result(result_obj, compat.assigned_action(result_obj), result.clip)
     done("bake")
 
     stage("write", 0.8)
-    outputs = {"bvh": os.path.abspath(args.output)}
+    output_key = "bvh" if output_kind(args.output) == "BVH" else "result"
+    outputs = {output_key: os.path.abspath(args.output)}
     if args.save_blend:
         outputs["blend"] = os.path.abspath(args.save_blend)
     if args.report:
@@ -253,7 +332,7 @@ def run(args, progress=None) -> dict:
     if args.preview:
         outputs["preview"] = os.path.abspath(args.preview)
     with staged_outputs() as staged:
-        staged.write_text(outputs["bvh"], pipeline.bvh_text(result_obj))
+        writers.write_output(context, staged, outputs[output_key], baked)
         if args.save_blend:
             pipeline.save_blend_copy(staged.fresh_path(outputs["blend"]), named=outputs["blend"])
         done("write")
@@ -261,7 +340,10 @@ def run(args, progress=None) -> dict:
             "figures": figures,
             "pca_blend_version": __version__,
             "blender_version": ".".join(str(v) for v in bpy.app.version),
-            "result_object": result_obj.name,
+            "result_object": baked.obj.name,
+            "result_action": baked.action.name,
+            "sources": {"a": _source_entry(source_a), "b": _source_entry(source_b)},
+            "source_notes": list(read.notes),
         }, input_paths=(json_text(os.path.abspath(args.clip_a)), json_text(os.path.abspath(args.clip_b))))
         if args.preview:
             from .core.io.svg import preview_svg
@@ -271,6 +353,11 @@ def run(args, progress=None) -> dict:
             staged.write_text(outputs["report"], report_json(report))
     progress(1.0, f"wrote {', '.join(quote(path) for path in outputs.values())}")
     return report
+
+
+def _source_entry(source) -> dict:
+    """A source as the report names it: the armature and the action read."""
+    return {"armature": source.obj.name, "action": source.resolved_action().name}
 
 
 def error_line(error: BaseException) -> str:
@@ -304,3 +391,20 @@ def main(argv: list[str] | None = None) -> int:
             sys.stderr.write(f"pca_blend: error: {error_line(error)}\n")
             return EXIT_BAD_INPUT
     return EXIT_OK
+
+
+def leave(code: int) -> NoReturn:
+    """End the process at once with `code`, the run's work done and its files in place.
+
+    bpy 4.2 crashes (segmentation fault) in its own exit handlers once the modules of its
+    glTF exporter are loaded (a region type is freed after Python has gone), which would
+    turn a finished run into exit status 139; so the batch command under the bpy module
+    flushes its streams and leaves without them.
+    """
+    import logging
+
+    logging.shutdown()
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(OSError, ValueError, AttributeError):
+            stream.flush()
+    os._exit(code)

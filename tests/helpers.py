@@ -54,3 +54,26 @@ def end_site_positions(clip):
         for index, joint in enumerate(clip.skeleton.joints)
         if joint.end_site is not None
     }
+
+
+def joint_rotations(clip, index):
+    """(F, 3, 3) one joint's local rotations from its Euler channels (its own file order)."""
+    return euler_to_matrix(clip.motion[:, clip.skeleton.joint_rotation_columns(index)],
+                           clip.skeleton.joints[index].rotation_order)
+
+
+def max_rotation_difference_by_name_deg(clip_x, clip_y) -> float:
+    """Largest angle (degrees) between the local rotations of the joints the clips share by
+    name (each read in its own Euler order), over joints and frames; the frame counts must agree."""
+    assert clip_x.frame_count == clip_y.frame_count, (clip_x.frame_count, clip_y.frame_count)
+    names_y = clip_y.skeleton.joint_names
+    shared = [name for name in clip_x.skeleton.joint_names if name in names_y]
+    assert shared, "the clips share no joint"
+    worst = 0.0
+    for name in shared:
+        ix, iy = clip_x.skeleton.joint_index(name), clip_y.skeleton.joint_index(name)
+        if len(clip_x.skeleton.joints[ix].rotation_order) != 3 or len(clip_y.skeleton.joints[iy].rotation_order) != 3:
+            continue
+        angles = geodesic_angle(joint_rotations(clip_x, ix), joint_rotations(clip_y, iy))
+        worst = max(worst, float(np.degrees(angles).max()))
+    return worst

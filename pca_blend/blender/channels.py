@@ -274,15 +274,19 @@ def write_action(obj: bpy.types.Object, clip: Clip, action: bpy.types.Action, sl
     return slot
 
 
-def write_clip(obj: bpy.types.Object, clip: Clip, action_name: str, first_frame: int = 1, *,
-               in_place: bool = False) -> bpy.types.Action:
-    """Bake the clip into a new action assigned to the armature (keys on every frame, LINEAR),
-    and store its layout on the armature.
+def write_clip(obj: bpy.types.Object, clip: Clip, action_name: str, first_frame: float = 1, *,
+               in_place: bool = False, frame_seconds: float | None = None) -> bpy.types.Action:
+    """Bake the clip into a new action assigned to the armature (LINEAR keys), and store its
+    layout on the armature.
 
-    With `in_place`, the armature's own action is emptied and keyed again (and renamed), so
-    re-baking piles up no actions. Each bone is keyed in its own rotation mode.
+    Keys go on every frame from `first_frame`, or, with `frame_seconds` (what one frame of the
+    armature's timeline lasts, e.g. the scene's), every ``clip.frame_time / frame_seconds``
+    frames, so that the action plays at the clip's rate there. With `in_place`, the armature's
+    own action is emptied and keyed again (and renamed), so re-baking piles up no actions.
+    Each bone is keyed in its own rotation mode.
     """
-    frames = np.arange(clip.frame_count, dtype=float) + first_frame
+    step = 1.0 if frame_seconds is None else clip.frame_time / frame_seconds
+    frames = first_frame + np.arange(clip.frame_count, dtype=float) * step
     curves = _joint_curves(obj, clip, range(len(clip.skeleton.joints)))  # all the maths first
     action = compat.assigned_action(obj) if in_place else None
     if action is None:
@@ -291,5 +295,5 @@ def write_clip(obj: bpy.types.Object, clip: Clip, action_name: str, first_frame:
         compat.clear_fcurves(obj)
         action.name = action_name
     _write_curves(compat.fcurve_maker(obj), curves, frames)
-    store_skeleton(obj, clip)
+    store_skeleton(obj, clip, frame_seconds)
     return action

@@ -22,8 +22,9 @@ from ..core.io.inputs import check_input_file
 from ..core.io.messages import QuotedPath, blender_text, quote
 from ..core.motion.clip import Clip, check_frame_time
 from ..core.errors import PcaBlendError
+from ..core.motion.axes import find_up_axis
 from ..core.motion.skeletons import check_same_layout
-from . import channels
+from . import channels, rigs
 
 MAX_NAME_BYTES = 63  # Blender truncates longer data-block and bone names
 _MAX_FILE_NAME_BYTES = 255  # of the importer's copy, whose name Blender gives the armature
@@ -183,14 +184,24 @@ def _importable_copy(filepath: str, clip: Clip) -> Iterator[str]:
         temporaries.remove(folder)
 
 
+def import_axes(clip: Clip) -> tuple[str, str]:
+    """The importer's (axis_forward, axis_up) for the clip: a skeleton that stands along Z (as
+    Blender's BVH exporter writes) is taken as it is, so it stands up in Blender too; any
+    other gets the importer's default (Y up)."""
+    return rigs.Z_UP_AXES if find_up_axis(clip.skeleton) == "z" else rigs.DEFAULT_AXES
+
+
 def import_bvh(context: bpy.types.Context, filepath: str, clip: Clip | None = None) -> bpy.types.Object:
-    """Import one BVH file with Blender's importer (rotate mode Native) and remember its layout."""
+    """Import one BVH file with Blender's importer (rotate mode Native, axes by `import_axes`)
+    and remember its layout and axes."""
     clip = clip or read_checked(filepath)
+    axis_forward, axis_up = import_axes(clip)
     with nothing_left_on_failure(), _importable_copy(filepath, clip) as path:
         before = set(bpy.data.objects)
         try:
             with blender_output_silenced():  # it prints "parsing bvh", timings, "zero length node found"
-                result = bpy.ops.import_anim.bvh(filepath=path, rotate_mode='NATIVE')
+                result = bpy.ops.import_anim.bvh(filepath=path, rotate_mode='NATIVE', axis_forward=axis_forward,
+                                                 axis_up=axis_up)
         except Exception as error:  # the importer has no errors of its own, only tracebacks
             raise PcaBlendError(
                 f"{quote(filepath)}: Blender's BVH importer failed: {blender_error_text(error)}") from error
@@ -205,6 +216,7 @@ def import_bvh(context: bpy.types.Context, filepath: str, clip: Clip | None = No
             )
         # Blender keeps the path (as valid UTF-8) to name the clip when it is extracted again.
         channels.store_skeleton(obj, clip.with_motion(clip.motion, source=blender_text(filepath)))
+        rigs.store_axes(obj, (axis_forward, axis_up))
         return obj
 
 
@@ -262,11 +274,16 @@ def check_bakeable(clip: Clip) -> None:
         f"{frame} (counting from 0) is not a finite number; the recipe's weights are too large")
 
 
-def bake_result(context: bpy.types.Context, base_obj: bpy.types.Object, clip: Clip) -> bpy.types.Object:
-    """A new armature copied from the base clip's, carrying the clip in a new action.
+def bake_result(context: bpy.types.Context, base_obj: bpy.types.Object, clip: Clip, *,
+                first_frame: float = 1.0, frame_seconds: float | None = None) -> bpy.types.Object:
+    """A new armature copied from the base clip's, carrying the clip in a new action (and no
+    NLA tracks: it plays the result only).
 
-    The source armatures and their actions are left untouched. What a comparison did to the
-    base (bone colours, drawing in front, a side-by-side offset) is not copied along.
+    Keys go on every frame from `first_frame`, or, with `frame_seconds` (what one frame of
+    the base's timeline lasts: the scene's for a rig), at the clip's rate on that timeline
+    (`channels.write_clip`). The source armatures and their actions are left untouched. What
+    a comparison did to the base (bone colours, drawing in front, a side-by-side offset) is
+    not copied along.
     """
     check_bakeable(clip)
     with nothing_left_on_failure():
@@ -284,8 +301,11 @@ def bake_result(context: bpy.types.Context, base_obj: bpy.types.Object, clip: Cl
         for pose_bone in obj.pose.bones:
             pose_bone.color.palette = 'DEFAULT'
         obj[RESULT_PROPERTY] = base_obj.name
+        if obj.animation_data is not None:  # the copy took the base's tracks along
+            for track in list(obj.animation_data.nla_tracks):
+                obj.animation_data.nla_tracks.remove(track)
         context.collection.objects.link(obj)
-        channels.write_clip(obj, clip, name)
+        channels.write_clip(obj, clip, name, first_frame, frame_seconds=frame_seconds)
         return obj
 
 

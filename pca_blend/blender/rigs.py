@@ -1,12 +1,14 @@
 """The skeleton of any armature, as BVH-style joints in the file's axes.
 
 An armature imported (or baked) by pca_blend keeps its BVH file's layout as a custom property
-and uses it, so that its export gives the file's layout back. Any other armature's skeleton
+and uses it, so that its export gives the file's layout back; it also keeps the axes it was
+imported with (a Z-up BVH, as Blender's exporter writes, is imported as it stands), so that
+reading and export invert exactly those. Any other armature's skeleton
 is read from the armature itself: joints are its bones, parents before children; offsets
 are the rest heads' differences and End Sites the leaf bones' tails, in armature space
 turned to the file's axes (Y up) by G⁻¹; each bone rotates in its own Euler order (the mode
 reversed: Blender names the order of application) or ZXY for quaternion and axis-angle bones;
-position channels go to the bones the actions key ``location`` on.
+position channels go to the bones the actions move by ``location`` keys.
 """
 
 from __future__ import annotations
@@ -27,14 +29,44 @@ from . import compat
 SKELETON_PROPERTY = "pca_blend_skeleton"
 FRAME_TIME_PROPERTY = "pca_blend_frame_time"
 SOURCE_PROPERTY = "pca_blend_source"
+AXES_PROPERTY = "pca_blend_axes"  # "forward,up": the BVH importer's axis_forward and axis_up
+
+# The BVH importer's default axes: a Y-up file facing +Z stands up facing -Y in Blender.
+DEFAULT_AXES = ("-Z", "Y")
+# A Z-up file, as Blender's BVH exporter writes it (Blender's own axes), imported unturned.
+Z_UP_AXES = ("Y", "Z")
+AXIS_NAMES = ("X", "Y", "Z", "-X", "-Y", "-Z")
 
 EULER_MODES = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
 NON_EULER_ORDER = "ZXY"  # file order for quaternion and axis-angle bones (the usual BVH one)
 
 
-def file_axes() -> np.ndarray:
-    """G: the importer's default axis change (BVH's -Z forward, Y up, to Blender's)."""
-    return np.array(axis_conversion(from_forward='-Z', from_up='Y').to_3x3(), dtype=float)
+def axes_matrix(axes: tuple[str, str] = DEFAULT_AXES) -> np.ndarray:
+    """G: the change from a file's axes (`axes` = the importer's axis_forward, axis_up) to Blender's."""
+    forward, up = axes
+    return np.array(axis_conversion(from_forward=forward, from_up=up).to_3x3(), dtype=float)
+
+
+def stored_axes(obj: bpy.types.Object | None) -> tuple[str, str]:
+    """The axes the armature's file was imported with (the default where none are stored)."""
+    text = obj.get(AXES_PROPERTY) if obj is not None else None
+    if not isinstance(text, str):
+        return DEFAULT_AXES
+    forward, _, up = text.partition(",")
+    if forward not in AXIS_NAMES or up not in AXIS_NAMES or forward.lstrip("-") == up.lstrip("-"):
+        raise PcaBlendError(f"armature '{obj.name}': the stored file axes {text!r} are damaged")
+    return forward, up
+
+
+def store_axes(obj: bpy.types.Object, axes: tuple[str, str]) -> None:
+    """Remember the axes the armature's file was imported with (see `stored_axes`)."""
+    obj[AXES_PROPERTY] = ",".join(axes)
+
+
+def file_axes(obj: bpy.types.Object | None = None) -> np.ndarray:
+    """G: the change from the armature's file axes to Blender's: the axes it was imported
+    with, else the BVH importer's default (-Z forward, Y up); without `obj`, the default."""
+    return axes_matrix(stored_axes(obj))
 
 
 def pose_path(bone_name: str, prop: str) -> str:
@@ -42,10 +74,11 @@ def pose_path(bone_name: str, prop: str) -> str:
     return f'pose.bones["{bpy.utils.escape_identifier(bone_name)}"].{prop}'
 
 
-def store_skeleton(obj: bpy.types.Object, clip: Clip) -> None:
-    """Remember the file's hierarchy and frame time on the armature, for extraction and export."""
+def store_skeleton(obj: bpy.types.Object, clip: Clip, frame_seconds: float | None = None) -> None:
+    """Remember the file's hierarchy on the armature, for extraction and export, and what one
+    frame of its actions lasts (`frame_seconds`; default the clip's frame time: a key a frame)."""
     obj[SKELETON_PROPERTY] = json.dumps(skeleton_to_dict(clip.skeleton))
-    obj[FRAME_TIME_PROPERTY] = float(clip.frame_time)
+    obj[FRAME_TIME_PROPERTY] = float(clip.frame_time if frame_seconds is None else frame_seconds)
     if clip.source:
         obj[SOURCE_PROPERTY] = clip.source
 
@@ -76,12 +109,32 @@ def rotation_order(pose_bone: bpy.types.PoseBone) -> str:
     return mode[::-1] if mode in EULER_MODES else NON_EULER_ORDER
 
 
+# A location key within this fraction of the armature's size of zero holds the bone at its
+# rest place: Blender's glTF and FBX importers key every bone's location, almost all at rest.
+STILL_LOCATION = 1e-5
+
+
+def _armature_size(obj: bpy.types.Object) -> float:
+    points = np.array([p for bone in obj.data.bones for p in (bone.head_local, bone.tail_local)], dtype=float)
+    return float(np.ptp(points, axis=0).max()) if len(points) else 0.0
+
+
 def location_keyed_bones(obj: bpy.types.Object, action: bpy.types.Action, slot=None) -> set[str]:
-    """Names of the armature's bones whose ``location`` the action keys (for the object's slot)."""
+    """Names of the armature's bones whose ``location`` the action keys away from the rest
+    place (for the object's slot): keys that all hold the bone at rest do not count."""
     slot = slot if slot is not None else compat.slot_for(obj, action)
     paths = {pose_path(bone.name, "location"): bone.name for bone in obj.data.bones}
-    return {paths[c.data_path] for c in compat.action_fcurves(action, slot)
-            if c.data_path in paths and len(c.keyframe_points)}
+    tolerance = STILL_LOCATION * _armature_size(obj)
+    moved = set()
+    for curve in compat.action_fcurves(action, slot):
+        count = len(curve.keyframe_points)
+        if curve.data_path not in paths or not count or paths[curve.data_path] in moved:
+            continue
+        co = np.empty(2 * count, dtype=np.float32)
+        curve.keyframe_points.foreach_get("co", co)
+        if np.abs(co[1::2]).max() > tolerance:
+            moved.add(paths[curve.data_path])
+    return moved
 
 
 def _bones_parents_first(obj: bpy.types.Object) -> list[bpy.types.Bone]:
@@ -99,7 +152,7 @@ def built_skeleton(obj: bpy.types.Object, position_bones: Iterable[str] = ()) ->
     """The armature's own skeleton (see the module note); `position_bones` get position channels."""
     if obj.type != 'ARMATURE' or not len(obj.data.bones):
         raise PcaBlendError(f"'{obj.name}' is not an armature with bones")
-    axes_inverse = file_axes().T
+    axes_inverse = file_axes(obj).T
     positioned = set(position_bones)
     bones = _bones_parents_first(obj)
     index_of = {bone.name: index for index, bone in enumerate(bones)}
@@ -143,7 +196,7 @@ def seconds_per_frame(obj: bpy.types.Object, scene: bpy.types.Scene) -> float:
 def rest_rotations(obj: bpy.types.Object, skeleton: Skeleton) -> np.ndarray:
     """(J, 3, 3) M0 = G⁻¹ · M per joint: the bone's rest orientation in the file's axes."""
     bones = obj.data.bones
-    axes_inverse = file_axes().T
+    axes_inverse = file_axes(obj).T
     rests = np.empty((len(skeleton.joints), 3, 3))
     for index, joint in enumerate(skeleton.joints):
         bone = bones.get(joint.name)

@@ -1,9 +1,13 @@
 """What a blend reads: a source is an armature and one of its actions (any rig, any file).
 
 The panel and the batch command both name their sources this way, so two actions of one
-armature can be A and B. Reading a pair gives the core's two clips in one layout: joint names
-matched up to the usual prefixes (``mixamorig:``, ``DEF-``, a namespace) and, for rigs (not
-BVH files, whose channels are the data), B's rotations re-expressed in A's Euler orders.
+armature can be A and B. Reading a pair gives the core's two clips in one layout, the base's:
+the other source is turned into the base's file axes where they differ (a Z-up BVH of
+Blender's exporter and a Y-up one), helper leaf bones that carry no motion and that the other
+rig lacks (the ``*_end`` bones of Blender's FBX exporter) are dropped with a note, joint names
+are matched up to the usual prefixes (``mixamorig:``, ``DEF-``, a namespace) and, for rigs
+(not BVH files, whose channels are the data), the other's rotations are re-expressed in the
+base's Euler orders.
 """
 
 from __future__ import annotations
@@ -11,11 +15,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import bpy
+import numpy as np
 
 from ..core.errors import PcaBlendError
 from ..core.io.messages import quote
+from ..core.motion.axes import reoriented
 from ..core.motion.clip import Clip
-from ..core.motion.skeletons import conformed
+from ..core.motion.skeletons import conformed, helper_leaves, without_joints
 from . import channels, compat, rigs
 
 
@@ -45,15 +51,27 @@ class SourceClips:
     clip_b: Clip
     unanimated_a: tuple[str, ...]
     unanimated_b: tuple[str, ...]
+    dropped_a: tuple[str, ...] = ()  # helper leaf joints left out (see the module note)
+    dropped_b: tuple[str, ...] = ()
+    frames_a: np.ndarray | None = None  # (F_a,) the action frames each clip frame was read at
+    frames_b: np.ndarray | None = None
 
     @property
     def notes(self) -> tuple[str, ...]:
         lines = []
         for label, joints in (("A", self.unanimated_a), ("B", self.unanimated_b)):
+            joints = [j for j in joints if j not in (self.dropped_a if label == "A" else self.dropped_b)]
             if joints:
-                shown = ", ".join(quote(j) for j in joints[:6]) + (f" and {len(joints) - 6} more" if len(joints) > 6 else "")
-                lines.append(f"{label}'s action does not animate {shown}: held at rest")
+                lines.append(f"{label}'s action does not animate {_names(joints)}: held at rest")
+        for label, other, joints in (("A", "B", self.dropped_a), ("B", "A", self.dropped_b)):
+            if joints:
+                lines.append(f"{label}'s helper leaf bones {_names(joints)} (unanimated, not in {other}) are left out")
         return tuple(lines)
+
+
+def _names(joints) -> str:
+    joints = list(joints)
+    return ", ".join(quote(j) for j in joints[:6]) + (f" and {len(joints) - 6} more" if len(joints) > 6 else "")
 
 
 def check_distinct(a: Source, b: Source) -> None:
@@ -72,16 +90,35 @@ def source_name(source: Source) -> str:
     return source.resolved_action().name
 
 
-def read_sources(a: Source, b: Source, scene: bpy.types.Scene | None = None) -> SourceClips:
-    """Both sources as clips in one layout (see the module note)."""
+def read_sources(a: Source, b: Source, scene: bpy.types.Scene | None = None, *, base: str = "a") -> SourceClips:
+    """Both sources as clips in the layout of the `base` source, 'a' or 'b' (see the module
+    note): a result of the pair then fits the base's armature."""
+    if base not in ("a", "b"):
+        raise PcaBlendError(f"the base must be 'a' or 'b', got {base!r}")
     check_distinct(a, b)
     scene = scene or bpy.context.scene
     read = []
     for source in (a, b):
         result = channels.read_action(source.obj, source.resolved_action(), scene=scene, name=source_name(source))
         where = source.obj.get(rigs.SOURCE_PROPERTY, "") or source.describe()
-        read.append((result.clip.with_motion(result.clip.motion, source=where), result.unanimated_joints))
-    (clip_a, unanimated_a), (clip_b, unanimated_b) = read
+        read.append((result.clip.with_motion(result.clip.motion, source=where), result.unanimated_joints,
+                     result.frames))
+    (clip_a, unanimated_a, frames_a), (clip_b, unanimated_b, frames_b) = read
+    base_source, other_source = (a, b) if base == "a" else (b, a)
+    turn = rigs.file_axes(base_source.obj).T @ rigs.file_axes(other_source.obj)  # other's axes -> base's
+    if not np.allclose(turn, np.eye(3)):
+        if base == "a":
+            clip_b = reoriented(clip_b, turn)
+        else:
+            clip_a = reoriented(clip_a, turn)
+    dropped_a = helper_leaves(clip_a, clip_b, unanimated_a)
+    dropped_b = helper_leaves(clip_b, clip_a, unanimated_b)
+    clip_a, clip_b = without_joints(clip_a, dropped_a), without_joints(clip_b, dropped_b)
     if not (rigs.has_stored_skeleton(a.obj) and rigs.has_stored_skeleton(b.obj)):
-        clip_b = conformed(clip_a, clip_b)  # a rig's Euler orders are a choice, not its data
-    return SourceClips(clip_a, clip_b, tuple(unanimated_a), tuple(unanimated_b))
+        # a rig's Euler orders are a choice, not its data: the other takes the base's
+        if base == "a":
+            clip_b = conformed(clip_a, clip_b)
+        else:
+            clip_a = conformed(clip_b, clip_a)
+    return SourceClips(clip_a, clip_b, tuple(unanimated_a), tuple(unanimated_b), tuple(dropped_a),
+                       tuple(dropped_b), frames_a, frames_b)

@@ -4,24 +4,31 @@ Rigs name the same bone differently: Mixamo's ``mixamorig:Hips`` (or ``mixamorig
 after a second import), a namespace before ``:`` or ``|`` (``Armature|Hips``), Rigify's
 deform bones ``DEF-spine``. Joints match by their exact names first, then by the name left
 once those prefixes are dropped (`canonical_name`), where that is unique on both sides.
+Helper leaf joints that carry no motion and that the other clip lacks (the ``*_end`` bones
+Blender's FBX exporter adds) can be dropped (`helper_leaves`, `without_joints`).
 """
 
 from __future__ import annotations
 
 import re
 from dataclasses import replace
-from typing import Sequence
+from typing import Iterable, Sequence
 
 import numpy as np
 
 from ..errors import PcaBlendError
 from ..motion.clip import POSITION_CHANNELS, ROTATION_CHANNELS, Clip, Skeleton
 from ..rotations.euler import euler_to_matrix, matrix_to_euler, unwrap
+from .rest import skeleton_size
 
 MAX_DIFFERENCES_SHOWN = 3
 MAX_NAMES_SHOWN = 3
 NAMESPACE_SEPARATORS = re.compile(r"[:|]")
 NAME_PREFIXES = ("DEF-",)  # Rigify's deform bones
+# A position channel within this fraction of the skeleton's size (plus the 6 decimals BVH
+# writers print) of the joint's offset on every frame holds the offset: it moves nothing.
+OFFSET_TOLERANCE = 1e-5
+PRINTED_TOLERANCE = 1e-6
 
 
 def canonical_name(name: str) -> str:
@@ -132,10 +139,13 @@ def conformed(reference: Clip, other: Clip) -> Clip:
     """`other` made to `reference`'s layout where that changes no motion: its matched joints
     take the reference's names; three rotation channels in another order are the same
     rotations in the reference's order; position channels the reference has and it lacks
-    hold its own offset (a BVH position channel replaces the offset). Anything else, such as
+    hold its own offset (a BVH position channel replaces the offset), and position channels
+    it has and the reference lacks are dropped where they hold the offset on every frame (a
+    Z-up BVH of Blender's exporter gives every joint six channels). Anything else, such as
     unmatched joints, is left for `check_same_layout` to name."""
     pairs = {b: a for a, b in _joint_pairs(reference.skeleton, other.skeleton).items()}
     reference_joints = {j.name: j for j in reference.skeleton.joints}
+    tolerance = OFFSET_TOLERANCE * skeleton_size(other.skeleton) + PRINTED_TOLERANCE
     joints, columns = [], []
     for index, joint in enumerate(other.skeleton.joints):
         values = dict(zip(joint.channels, other.motion[:, other.skeleton.channel_columns(index)].T))
@@ -151,6 +161,9 @@ def conformed(reference: Clip, other: Clip) -> Clip:
             for k, channel in enumerate(POSITION_CHANNELS):
                 if channel in target.channels and channel not in values:
                     values[channel] = np.full(other.frame_count, float(joint.offset[k]))
+                elif channel not in target.channels and channel in values \
+                        and np.all(np.abs(values[channel] - joint.offset[k]) <= tolerance):
+                    del values[channel]  # it holds the offset: nothing is lost
             if set(values) == set(target.channels):
                 channels = target.channels
             elif reordered:  # its own layout, the rotation channels in the new order
@@ -160,3 +173,51 @@ def conformed(reference: Clip, other: Clip) -> Clip:
         columns.extend(values[channel] for channel in channels)
     motion = np.stack(columns, axis=1) if columns else np.zeros((other.frame_count, 0))
     return other.with_motion(motion, skeleton=Skeleton(tuple(joints)))
+
+
+def helper_leaves(clip: Clip, other: Clip, still: Iterable[str]) -> list[str]:
+    """Joints of `clip` that carry no motion (in `still`: the action keys nothing of them),
+    that `other` lacks (no name match) and that have no joints below them but such ones:
+    helper bones such as the ``*_end`` leaf bones of Blender's FBX exporter. Dropping them
+    (`without_joints`) changes no other joint's motion. Never every joint."""
+    still = set(still)
+    skeleton = clip.skeleton
+    matched = set(_joint_pairs(clip.skeleton, other.skeleton))
+    children: dict[int, list[int]] = {}
+    for index, joint in enumerate(skeleton.joints):
+        children.setdefault(joint.parent, []).append(index)
+    dropped: set[int] = set()
+    for index in reversed(range(len(skeleton.joints))):  # children come after their parents
+        name = skeleton.joints[index].name
+        if name in still and name not in matched and all(c in dropped for c in children.get(index, [])):
+            dropped.add(index)
+    if len(dropped) == len(skeleton.joints):
+        return []
+    return [skeleton.joints[index].name for index in sorted(dropped)]
+
+
+def without_joints(clip: Clip, names: Iterable[str]) -> Clip:
+    """The clip without the named joints and their channels. Each must have no joint below it
+    but named ones; where a parent keeps no child, the first dropped child's offset becomes
+    its End Site (the bone's end, as a BVH file marks it)."""
+    drop = set(names)
+    skeleton = clip.skeleton
+    unknown = drop - set(skeleton.joint_names)
+    if unknown:
+        raise PcaBlendError(f"cannot drop joint '{sorted(unknown)[0]}': the clip has no such joint")
+    for joint in skeleton.joints:
+        if joint.parent >= 0 and skeleton.joints[joint.parent].name in drop and joint.name not in drop:
+            raise PcaBlendError(f"cannot drop joint '{skeleton.joints[joint.parent].name}': "
+                                f"joint '{joint.name}' below it stays")
+    kept = [i for i, joint in enumerate(skeleton.joints) if joint.name not in drop]
+    new_index = {old: new for new, old in enumerate(kept)}
+    joints = []
+    for old in kept:
+        joint = skeleton.joints[old]
+        end_site = joint.end_site
+        below = [i for i, j in enumerate(skeleton.joints) if j.parent == old]
+        if below and all(skeleton.joints[i].name in drop for i in below) and end_site is None:
+            end_site = np.asarray(skeleton.joints[below[0]].offset, dtype=float).copy()
+        joints.append(replace(joint, parent=new_index.get(joint.parent, -1), end_site=end_site))
+    columns = [c for old in kept for c in skeleton.channel_columns(old)]
+    return clip.with_motion(clip.motion[:, columns], skeleton=Skeleton(tuple(joints)))
