@@ -13,6 +13,7 @@ import os
 import re
 import subprocess
 import sys
+import tempfile
 
 import numpy as np
 import pytest
@@ -407,10 +408,27 @@ def test_an_output_that_is_an_input_is_refused(made, capfd, kind, flag, tmp_path
     assert digest(paths[kind]) == before
 
 
-def test_an_unknown_output_extension_is_refused_before_any_work(made, capfd, tmp_path):
+def test_an_output_of_another_extension_is_a_bvh_as_in_0_1(made, tmp_path):
     _, paths = made
-    assert batch(paths["glb"], paths["glb"], "-o", tmp_path / "out.obj") == 2
-    assert "pca_blend writes .bvh, .glb, .gltf, .fbx, .blend files" in error_line(capfd)
+    out = tmp_path / "out.txt"
+    assert batch(paths["glb"], paths["glb"], "--action-a", "walk_a", "--action-b", "walk_b", "-o", out) == 0
+    assert read_bvh(out).frame_count > 0
+
+
+def test_an_input_whose_name_is_not_utf8_is_read_through_a_link_with_a_valid_name(made, tmp_path, capfd):
+    import shutil
+
+    _, paths = made
+    odd = os.path.join(os.fsencode(tmp_path), b"walks\xff.glb")
+    shutil.copyfile(paths["glb"], odd)
+    out = tmp_path / "out.bvh"
+    name = os.fsdecode(odd)
+    assert batch(name, name, "--action-a", "walk_a", "--action-b", "walk_b", "-o", out) == 0
+    assert read_bvh(out).frame_count > 0
+    assert batch(name, name, "--action-a", "walk_a", "--action-b", "jog", "-o", out, "--force") == 2
+    assert "walks\\xff.glb" in error_line(capfd)  # the name as the user typed it, quoted
+    mine = f"pca_blend_import_{os.getpid()}_"  # the link's private folder is gone
+    assert not [p for p in os.listdir(tempfile.gettempdir()) if p.startswith(mine)]
 
 
 def test_a_user_run_of_a_glb_exits_2_with_one_line_and_leaves_nothing(made, tmp_path):

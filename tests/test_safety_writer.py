@@ -61,11 +61,27 @@ def test_only_the_safe_writer_opens_files_for_writing():
     assert found == []
 
 
-def test_the_blend_file_is_saved_only_into_a_staged_name():
-    calls = [ast.unparse(node.args[0]) for path in PACKAGE.rglob("*.py")
-             for node in ast.walk(ast.parse(path.read_text()))
-             if isinstance(node, ast.Call) and ast.unparse(node.func).endswith("save_blend_copy")]
-    assert calls == ["staged.fresh_path(outputs['blend'])"]
+# Writers that make their file themselves, and which of their arguments is that file.
+_SELF_WRITERS = {"save_blend_copy": 0, "export_gltf": 2, "export_fbx": 2}
+
+
+def test_blender_writes_its_files_only_into_staged_names():
+    calls = {name: [] for name in _SELF_WRITERS}
+    for path in PACKAGE.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Call):
+                name = ast.unparse(node.func).rsplit(".", 1)[-1]
+                if name in _SELF_WRITERS:
+                    calls[name].append(ast.unparse(node.args[_SELF_WRITERS[name]]))
+    assert calls == {"save_blend_copy": ["staged.fresh_path(outputs['blend'])", "staged.fresh_path(path)"],
+                     "export_gltf": ["staged.fresh_path(path)"], "export_fbx": ["staged.fresh_path(path)"]}
+
+
+def test_only_the_writers_call_blenders_exporters():
+    callers = sorted({path.relative_to(PACKAGE).as_posix() for path in PACKAGE.rglob("*.py")
+                      for node in ast.walk(ast.parse(path.read_text()))
+                      if isinstance(node, ast.Attribute) and ast.unparse(node).startswith("bpy.ops.export_")})
+    assert callers == ["blender/writers.py"]
 
 
 @pytest.mark.blender

@@ -158,12 +158,13 @@ def conformed(reference: Clip, other: Clip) -> Clip:
                 angles = np.stack([values.pop(f"{axis}rotation") for axis in order], axis=-1)
                 turned = unwrap(matrix_to_euler(euler_to_matrix(angles, order), target_order))
                 values.update((f"{axis}rotation", turned[:, k]) for k, axis in enumerate(target_order))
+            extra = {k: c for k, c in enumerate(POSITION_CHANNELS) if c not in target.channels and c in values}
+            if extra and all(np.all(np.abs(values[c] - joint.offset[k]) <= tolerance) for k, c in extra.items()):
+                for channel in extra.values():
+                    del values[channel]  # they hold the offset: nothing is lost
             for k, channel in enumerate(POSITION_CHANNELS):
                 if channel in target.channels and channel not in values:
                     values[channel] = np.full(other.frame_count, float(joint.offset[k]))
-                elif channel not in target.channels and channel in values \
-                        and np.all(np.abs(values[channel] - joint.offset[k]) <= tolerance):
-                    del values[channel]  # it holds the offset: nothing is lost
             if set(values) == set(target.channels):
                 channels = target.channels
             elif reordered:  # its own layout, the rotation channels in the new order
