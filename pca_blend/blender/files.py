@@ -139,6 +139,7 @@ def _open_blend(context: bpy.types.Context, path: str) -> LoadedFile:
 def _blend_rates(path: str) -> tuple[dict[str, float], float | None]:
     """(object name -> the rate of the first scene holding it, the first scene's rate) of a
     .blend, read by linking its scenes for a moment."""
+    libraries = set(bpy.data.libraries)
     try:
         with bpy.data.libraries.load(path, link=True) as (source, target):
             target.scenes = list(source.scenes)
@@ -146,17 +147,15 @@ def _blend_rates(path: str) -> tuple[dict[str, float], float | None]:
         raise PcaBlendError(f"{quote(path)}: Blender cannot read it: {pipeline.blender_error_text(error)}") from error
     rates: dict[str, float] = {}
     first = None
-    library = None
-    for scene in target.scenes:
-        if scene is None:
-            continue
-        library = scene.library
-        seconds = _scene_seconds(scene)
-        first = seconds if first is None else first
-        for obj in scene.objects:
-            rates.setdefault(obj.name, seconds)
-    if library is not None:
-        bpy.data.libraries.remove(library)  # and everything linked from it
+    try:
+        for scene in (s for s in target.scenes if s is not None):
+            seconds = _scene_seconds(scene)
+            first = seconds if first is None else first
+            for obj in scene.objects:
+                rates.setdefault(obj.name, seconds)
+    finally:
+        for library in [lib for lib in bpy.data.libraries if lib not in libraries]:
+            bpy.data.libraries.remove(library)  # and everything linked from it
     return rates, first
 
 

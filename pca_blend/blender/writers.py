@@ -30,7 +30,6 @@ What the exporters do that this works around (measured on Blender 4.2, 4.5, 5.0 
 from __future__ import annotations
 
 import contextlib
-import os
 from dataclasses import dataclass
 from typing import Iterator
 
