@@ -31,8 +31,8 @@ def test_the_rotation_space_reaches_the_bake(imported, bpy_module):
 
     for space in ("euler", "tangent"):
         imported.space = space
-        obj, result = workflow.bake_scene(bpy_module.context)
-        assert result.pair.space.name == space
+        baked = workflow.bake_scene(bpy_module.context)
+        assert baked.result.pair.space.name == space
 
 
 def test_the_up_axis_and_picked_feet_reach_the_analysis(imported, bpy_module):
@@ -42,7 +42,7 @@ def test_the_up_axis_and_picked_feet_reach_the_analysis(imported, bpy_module):
     for name in ("LeftFoot", "RightFoot"):
         bpy_module.ops.pca_blend.add_foot()
         imported.feet[-1].name = name
-    pair, _ = workflow.analyze_scene(imported)
+    pair = workflow.analyze_scene(imported).pair
     gait = pair.base_gait
     names = [pair.base_clip.skeleton.joints[foot.ankle].name for foot in gait.feet]
     assert pair.up == "y" and names == ["LeftFoot", "RightFoot"]

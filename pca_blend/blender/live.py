@@ -12,6 +12,7 @@ import bpy
 from bpy.app.handlers import persistent
 
 from ..core.errors import PcaBlendError
+from ..core.io.messages import quote
 
 # The settings whose change re-bakes a live result.
 LIVE_PROPERTIES = (
@@ -39,14 +40,14 @@ def rebake_if_live(context=None) -> bool:
         settings.live_status = "Live: pick A and B"
         return False
     try:
-        obj, result = workflow.bake_scene(context, in_place=True)
+        baked = workflow.bake_scene(context, in_place=True)
     except PcaBlendError as error:
         settings.live_status = f"Live: {str(error).splitlines()[0]}"
         return False
     except Exception as error:  # a bug of ours: shown, not raised into Blender's event loop
         settings.live_status = f"Live failed unexpectedly ({type(error).__name__}: {error})"
         return False
-    settings.live_status = f"Live: '{obj.name}' (σ = {result.sigma:.4f})"
+    settings.live_status = f"Live: {quote(baked.action.name)} (σ = {baked.result.sigma:.4f})"
     return True
 
 

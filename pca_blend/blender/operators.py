@@ -14,14 +14,13 @@ from ..core.errors import PcaBlendError
 from ..core.io.messages import cut_message, quote
 from . import properties
 
-_STORED_LAYOUT = "pca_blend_skeleton"  # channels.SKELETON_PROPERTY, without importing it here
-
-
 def _settings(context):
     return context.scene.pca_blend
 
 
 def _sources_ready(cls, context) -> bool:
+    """Any armature will do; which action each reads is checked when the operator runs
+    (`workflow.scene_sources`), with a report naming it."""
     settings = _settings(context)
     for label, obj in (("A", settings.source_a), ("B", settings.source_b)):
         if obj is None:
@@ -30,9 +29,24 @@ def _sources_ready(cls, context) -> bool:
         if obj.type != 'ARMATURE':
             cls.poll_message_set(f"{label}: '{obj.name}' is not an armature")
             return False
-        if _STORED_LAYOUT not in obj:
-            cls.poll_message_set(f"'{obj.name}' was not imported by PCA Blend: use Import BVH Pair")
-            return False
+    return True
+
+
+def _result_ready(cls, context) -> bool:
+    """Is there a result in the scene: an armature and the action it plays the blend with?"""
+    from .workflow import result_action
+
+    settings = _settings(context)
+    obj = settings.result
+    if obj is None or obj.name not in context.scene.objects:
+        cls.poll_message_set("Bake a blend first")
+        return False
+    if obj.type != 'ARMATURE':
+        cls.poll_message_set(f"Result: '{obj.name}' is not an armature")
+        return False
+    if result_action(settings) is None:
+        cls.poll_message_set(f"Result: '{obj.name}' plays no blend")
+        return False
     return True
 
 
@@ -118,9 +132,11 @@ class PCABLEND_OT_import_pair(bpy.types.Operator):
         def work(progress):
             obj_a, obj_b = pipeline.import_bvh_pair(context, path_a, path_b, settings.base.lower(), progress)
             settings.source_a, settings.source_b = obj_a, obj_b
+            settings.action_a = settings.action_b = None  # each plays its own file's action
             settings.filepath_a, settings.filepath_b = path_a, path_b
             settings.eigenvalues.clear()
             settings.result = None  # a result of the previous pair is no result of this one
+            settings.result_action = None
             settings.live_status = ""
             return f"Imported A '{obj_a.name}' and B '{obj_b.name}'"
 
@@ -144,8 +160,9 @@ class PCABLEND_OT_analyze(bpy.types.Operator):
         settings = _settings(context)
 
         def work(progress):
-            pair, analysis = workflow.analyze_scene(settings, progress)
-            _report_warnings(self, pair)
+            analysed = workflow.analyze_scene(settings, progress)
+            _report_warnings(self, analysed.pair, analysed.notes)
+            analysis = analysed.analysis
             n = properties.effective_n(settings)
             if n > analysis.channel_count:
                 return f"K = {analysis.channel_count}; n = {n} is more than K"
@@ -155,7 +172,8 @@ class PCABLEND_OT_analyze(bpy.types.Operator):
 
 
 class PCABLEND_OT_bake(bpy.types.Operator):
-    """Bake the chosen recipe onto a new armature copied from the base clip's"""
+    """Bake the chosen recipe: onto a new armature copied from the base clip's, or (Target) as a new action
+    and NLA track of the base rig itself"""
 
     bl_idname = "pca_blend.bake"
     bl_label = "Bake Blend"
@@ -169,19 +187,22 @@ class PCABLEND_OT_bake(bpy.types.Operator):
         from . import workflow
 
         def work(progress):
-            obj, result = workflow.bake_scene(context, progress)
-            _report_warnings(self, result.pair, result.notes)
+            baked = workflow.bake_scene(context, progress)
+            result = baked.result
+            _report_warnings(self, result.pair, baked.notes)
             for other in context.view_layer.objects:
                 other.select_set(False)
-            obj.select_set(True)
-            context.view_layer.objects.active = obj
-            return f"Baked '{obj.name}' (K = {result.analysis.channel_count}, σ = {result.sigma:.4f})"
+            baked.obj.select_set(True)
+            context.view_layer.objects.active = baked.obj
+            where = (f"onto {quote(baked.obj.name)} as action and NLA track {quote(baked.action.name)}"
+                     if _settings(context).result_action is not None else quote(baked.obj.name))
+            return f"Baked {where} (K = {result.analysis.channel_count}, σ = {result.sigma:.4f})"
 
         return _run(self, context, work)
 
 
 class PCABLEND_OT_export_bvh(bpy.types.Operator, ExportHelper):
-    """Write the result armature's action as BVH, in the inputs' layout and axes"""
+    """Write the result's action as BVH: in the inputs' layout and axes, or a rig's own hierarchy (Y up)"""
 
     bl_idname = "pca_blend.export_bvh"
     bl_label = "Export BVH"
@@ -194,29 +215,20 @@ class PCABLEND_OT_export_bvh(bpy.types.Operator, ExportHelper):
 
     @classmethod
     def poll(cls, context):
-        obj = _settings(context).result
-        if obj is None or obj.name not in context.scene.objects:
-            cls.poll_message_set("Bake a blend first")
-            return False
-        if obj.type != 'ARMATURE':
-            cls.poll_message_set(f"Result: '{obj.name}' is not an armature")
-            return False
-        if _STORED_LAYOUT not in obj:
-            cls.poll_message_set(f"'{obj.name}' carries no BVH layout")
-            return False
-        return True
+        return _result_ready(cls, context)
 
     def execute(self, context):
-        from . import pipeline
+        from . import targets, workflow
 
-        obj = _settings(context).result
+        settings = _settings(context)
+        obj, action = settings.result, workflow.result_action(settings)
         path = bpy.path.abspath(self.filepath)
 
         def work(progress):
             progress(0.2, "extract")
             if os.path.exists(path) and not self.overwrite:
                 raise PcaBlendError(f"{path} exists already: tick Overwrite to replace it")
-            pipeline.export_bvh(obj, path, force=self.overwrite)
+            targets.export_bvh(obj, action, path, force=self.overwrite)
             return f"Wrote {path}"
 
         return _run(self, context, work)
@@ -243,11 +255,14 @@ class PCABLEND_OT_compare(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if not _sources_ready(cls, context):
+        if not _sources_ready(cls, context) or not _result_ready(cls, context):
             return False
-        result = _settings(context).result
-        if result is None or result.type != 'ARMATURE' or result.name not in context.scene.objects:
-            cls.poll_message_set("Bake a blend first")
+        settings = _settings(context)
+        if settings.source_a == settings.source_b:
+            cls.poll_message_set("A and B are one armature: Compare needs three")
+            return False
+        if settings.result in (settings.source_a, settings.source_b):
+            cls.poll_message_set("The blend plays on the base rig itself: Compare needs a bake onto a new armature")
             return False
         return True
 

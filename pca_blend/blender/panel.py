@@ -26,8 +26,8 @@ class PCABLEND_PT_main(bpy.types.Panel):
         box.prop(settings, "filepath_a")
         box.prop(settings, "filepath_b")
         box.operator("pca_blend.import_pair", icon='IMPORT')
-        box.prop(settings, "source_a")
-        box.prop(settings, "source_b")
+        draw_source(box, settings, "a")
+        draw_source(box, settings, "b")
 
         box = layout.box()
         box.label(text="Analysis", icon='GRAPH')
@@ -79,17 +79,47 @@ class PCABLEND_PT_main(bpy.types.Panel):
         sub.prop(settings, "clamp_deg")
 
         box = layout.box()
+        box.prop(settings, "target")
         row = box.row(align=True)
         row.operator("pca_blend.bake", icon='RENDER_ANIMATION')
         row.prop(settings, "live", toggle=True, icon='REC')
         if settings.live and settings.live_status:
             box.label(text=settings.live_status)
         box.prop(settings, "result")
+        if settings.result_action is not None:
+            box.label(text=f"Plays '{settings.result_action.name}' on its NLA track", icon='NLA')
         row = box.row(align=True)
         row.prop(settings, "compare_mode", text="")
         row.operator("pca_blend.compare", icon='OVERLAY').mode = settings.compare_mode
         box.operator("pca_blend.export_bvh", icon='EXPORT')
 
+
+
+ACTIONS_SHOWN = 4  # the hint names at most this many of an armature's actions
+
+
+def draw_source(layout, settings, label: str) -> None:
+    """A source: its armature, its action, and a hint saying which actions animate it."""
+    from . import compat
+
+    column = layout.column(align=True)
+    column.prop(settings, f"source_{label}")
+    obj, action = getattr(settings, f"source_{label}"), getattr(settings, f"action_{label}")
+    column.prop(settings, f"action_{label}")
+    if obj is None or obj.type != 'ARMATURE':
+        return
+    actions = compat.actions_of(obj)
+    names = ", ".join(a.name for a in actions[:ACTIONS_SHOWN]) + (" …" if len(actions) > ACTIONS_SHOWN else "")
+    if action is not None and action not in actions:
+        column.label(text=f"'{action.name}' does not animate '{obj.name}'", icon='ERROR')
+    elif action is None:
+        playing = properties.picked_action(obj, None)
+        column.label(text=f"Reads '{playing.name}', the one it plays" if playing else "Pick one of its actions",
+                     icon='INFO')
+    if actions and (action is None or action not in actions):
+        column.label(text=f"Its actions: {names}")
+    elif not actions:
+        column.label(text="No action animates it", icon='ERROR')
 
 
 def draw_feet(layout, settings) -> None:

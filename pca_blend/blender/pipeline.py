@@ -262,29 +262,43 @@ def check_bakeable(clip: Clip) -> None:
         f"{frame} (counting from 0) is not a finite number; the recipe's weights are too large")
 
 
-def bake_result(context: bpy.types.Context, base_obj: bpy.types.Object, clip: Clip) -> bpy.types.Object:
-    """A new armature copied from the base clip's, carrying the clip in a new action.
+def result_armature(context: bpy.types.Context, base_obj: bpy.types.Object, name: str) -> bpy.types.Object:
+    """A new armature object copied from the base's (its rest pose and bone names; the armature
+    data copied too), linked to the context's collection and named `name`, playing nothing yet.
 
-    The source armatures and their actions are left untouched. What a comparison did to the
-    base (bone colours, drawing in front, a side-by-side offset) is not copied along.
+    What a comparison did to the base (bone colours, drawing in front, a side-by-side offset)
+    is not copied along, nor the base's NLA tracks (the result plays only its own action).
+    """
+    obj = base_obj.copy()  # shares the base's action until a new one is assigned
+    obj.data = base_obj.data.copy()
+    obj.name = name
+    obj.data.name = name
+    if channels.SOURCE_PROPERTY in obj:
+        del obj[channels.SOURCE_PROPERTY]
+    if COMPARE_DELTA_PROPERTY in obj:
+        obj.delta_location = obj[COMPARE_DELTA_PROPERTY]
+        del obj[COMPARE_DELTA_PROPERTY]
+    obj.show_in_front = False
+    for pose_bone in obj.pose.bones:
+        pose_bone.color.palette = 'DEFAULT'
+    if obj.animation_data is not None:
+        for track in list(obj.animation_data.nla_tracks):
+            obj.animation_data.nla_tracks.remove(track)
+    obj[RESULT_PROPERTY] = base_obj.name
+    context.collection.objects.link(obj)
+    return obj
+
+
+def bake_result(context: bpy.types.Context, base_obj: bpy.types.Object, clip: Clip) -> bpy.types.Object:
+    """A new armature copied from the base clip's (`result_armature`), carrying the clip in a
+    new action, one key per clip frame from frame 1; the clip's layout is stored on it.
+
+    The source armatures and their actions are left untouched.
     """
     check_bakeable(clip)
     with nothing_left_on_failure():
-        obj = base_obj.copy()  # shares the base's action until a new one is assigned below
-        obj.data = base_obj.data.copy()
         name = blender_text(clip.name)  # Blender's names are UTF-8
-        obj.name = name
-        obj.data.name = name
-        if channels.SOURCE_PROPERTY in obj:
-            del obj[channels.SOURCE_PROPERTY]
-        if COMPARE_DELTA_PROPERTY in obj:
-            obj.delta_location = obj[COMPARE_DELTA_PROPERTY]
-            del obj[COMPARE_DELTA_PROPERTY]
-        obj.show_in_front = False
-        for pose_bone in obj.pose.bones:
-            pose_bone.color.palette = 'DEFAULT'
-        obj[RESULT_PROPERTY] = base_obj.name
-        context.collection.objects.link(obj)
+        obj = result_armature(context, base_obj, name)
         channels.write_clip(obj, clip, name)
         return obj
 

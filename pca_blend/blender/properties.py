@@ -35,6 +35,14 @@ UP_ITEMS = [
     ('z', "Z", "The skeleton stands along its Z axis"),
 ]
 
+TARGET_ITEMS = [
+    ('NEW', "New armature", "A copy of the base rig's armature (its rest pose and bone names) plays the blend in "
+                            "a new action"),
+    ('BASE', "Onto the base rig", "The base armature itself gets the blend as a new action on a new NLA track "
+                                  "(soloed), so your character, its meshes and constraints play it; its own "
+                                  "action and tracks stay as they were"),
+]
+
 BASE_ITEMS = [
     ('A', "A", "The result keeps clip A's timeline, root path and hierarchy"),
     ('B', "B", "The result keeps clip B's timeline, root path and hierarchy (as in the paper)"),
@@ -61,8 +69,13 @@ class PCABLEND_PG_settings(bpy.types.PropertyGroup):
     filepath_b: StringProperty(name="File B", subtype='FILE_PATH', description="BVH file of clip B")
     source_a: PointerProperty(name="A", type=bpy.types.Object,
                               description="Armature carrying clip A")
+    action_a: PointerProperty(name="Action", type=bpy.types.Action,
+                              description="A's action (empty: the one armature A plays)")
     source_b: PointerProperty(name="B", type=bpy.types.Object,
                               description="Armature carrying clip B")
+    action_b: PointerProperty(name="Action", type=bpy.types.Action,
+                              description="B's action (empty: the one armature B plays); with the armature of "
+                                          "A, another of its actions")
     n_components: IntProperty(
         name="n", min=0, default=5,
         description="Number of principal components in the 'top' terms (0..K)",
@@ -126,8 +139,15 @@ class PCABLEND_PG_settings(bpy.types.PropertyGroup):
     analysis_key: StringProperty(
         name="Analysed", description="Which sources and settings the stored eigenvalues belong to",
     )
+    target: EnumProperty(name="Target", items=TARGET_ITEMS, default='NEW',
+                         description="Where Bake Blend puts the result")
     result: PointerProperty(name="Result", type=bpy.types.Object,
-                            description="The armature of the last bake")
+                            description="The armature that plays the last bake")
+    result_action: PointerProperty(
+        name="Result action", type=bpy.types.Action,
+        description="The action of the last bake onto the base rig (empty after a bake onto a new armature: "
+                    "the result armature's own action)",
+    )
 
 
 # Helpers over the settings live outside the PropertyGroup: see the note above.
@@ -170,11 +190,23 @@ def recipe_text(settings: PCABLEND_PG_settings) -> str:
     return settings.custom_recipe if settings.recipe == CUSTOM_RECIPE else settings.recipe
 
 
+def picked_action(obj, action):
+    """The action a source reads: the one picked, else the one its armature plays (or None)."""
+    if action is not None or obj is None:
+        return action
+    anim = obj.animation_data
+    return anim.action if anim is not None else None
+
+
 def current_analysis_key(settings: PCABLEND_PG_settings) -> str:
-    names = [o.name if o else "" for o in (settings.source_a, settings.source_b)]
+    """Which sources and settings an analysis belongs to (shown as stale once they change)."""
+    sources = []
+    for obj, action in ((settings.source_a, settings.action_a), (settings.source_b, settings.action_b)):
+        action = picked_action(obj, action)
+        sources += [obj.name if obj else "", action.name if action else ""]
     feet = ",".join(foot.name for foot in settings.feet)
-    return (f"{names[0]}|{names[1]}|{settings.base}|{settings.frame_count}|{settings.align}|{settings.align_facing}"
-            f"|{settings.space}|{settings.up}|{feet}")
+    return "|".join([*sources, settings.base, str(settings.frame_count), settings.align, str(settings.align_facing),
+                     settings.space, settings.up, feet])
 
 
 def up_axis(settings: PCABLEND_PG_settings) -> str | None:

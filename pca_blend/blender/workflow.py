@@ -2,11 +2,17 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import bpy
 
-from ..core.method.blend import BlendResult, BlendSettings, blend_clips
 from ..core.errors import PcaBlendError
-from . import pipeline, properties
+from ..core.io.messages import quote
+from ..core.method.analysis import Analysis
+from ..core.method.blend import BlendResult, BlendSettings, blend_clips
+from ..core.method.pair import PreparedPair
+from . import compat, pipeline, properties, rigs, targets
+from .sources import Source, SourceClips, read_sources
 
 
 def blend_settings(settings) -> BlendSettings:
@@ -26,6 +32,41 @@ def base_object(settings) -> bpy.types.Object:
     return settings.source_a if settings.base == 'A' else settings.source_b
 
 
+def actions_listing(obj: bpy.types.Object) -> str:
+    """What to pick for the armature: the actions that animate it, by name."""
+    names = [quote(action.name) for action in compat.actions_of(obj)]
+    if not names:
+        return "no action in this file animates it"
+    return "its actions: " + ", ".join(names[:8]) + (f" and {len(names) - 8} more" if len(names) > 8 else "")
+
+
+def scene_sources(settings) -> tuple[Source, Source]:
+    """A and B as the panel names them, checked: armatures, and actions that animate them."""
+    sources = []
+    for label, obj, action in (("A", settings.source_a, settings.action_a), ("B", settings.source_b, settings.action_b)):
+        if obj is None:
+            raise PcaBlendError(f"pick an armature for {label}")
+        if obj.type != 'ARMATURE':
+            raise PcaBlendError(f"{label}: {quote(obj.name)} is not an armature")
+        if action is not None and not compat.animates(obj, action):
+            raise PcaBlendError(f"{label}: action {quote(action.name)} does not animate armature "
+                                f"{quote(obj.name)}; {actions_listing(obj)}")
+        if action is None and compat.assigned_action(obj) is None:
+            raise PcaBlendError(f"{label}: armature {quote(obj.name)} plays no action: pick one "
+                                f"({actions_listing(obj)})")
+        sources.append(Source(obj, action))
+    return sources[0], sources[1]
+
+
+def base_source(settings, sources: tuple[Source, Source]) -> Source:
+    return sources[0] if settings.base == 'A' else sources[1]
+
+
+def read_scene_sources(settings) -> SourceClips:
+    """Both sources read in one layout (`sources.read_sources`); A = B refused."""
+    return read_sources(*scene_sources(settings))
+
+
 def store_analysis(settings, analysis) -> None:
     """Keep the eigenvalues on the settings so the panel can show σ without refitting."""
     settings.eigenvalues.clear()
@@ -34,56 +75,109 @@ def store_analysis(settings, analysis) -> None:
     settings.analysis_key = properties.current_analysis_key(settings)
 
 
-def analyze_scene(settings, progress=None):
-    """Extract both sources' actions, pair them and fit the PCA; the eigenvalues are kept."""
+@dataclass(frozen=True)
+class Analysed:
+    """An analysis of the scene's sources and what the user should be told about it."""
+
+    pair: PreparedPair
+    analysis: Analysis
+    source_notes: tuple[str, ...]  # bones an action leaves at rest
+
+    @property
+    def notes(self) -> tuple[str, ...]:
+        return self.source_notes + self.pair.notes
+
+
+def analyze_scene(settings, progress=None) -> Analysed:
+    """Read both sources, pair them and fit the PCA; the eigenvalues are kept."""
     from ..core.method.blend import analyze_pair
     from ..core.method.pair import prepare_pair
 
     progress = progress or (lambda fraction, text: None)
     progress(0.1, "extract")
-    clip_a = pipeline.extract_clip(settings.source_a)
-    clip_b = pipeline.extract_clip(settings.source_b)
+    read = read_scene_sources(settings)
     progress(0.5, "analyze")
     chosen = blend_settings(settings)
-    pair = prepare_pair(clip_a, clip_b, base=chosen.base, frame_count=chosen.frame_count,
+    pair = prepare_pair(read.clip_a, read.clip_b, base=chosen.base, frame_count=chosen.frame_count,
                         align=chosen.align, align_facing=chosen.align_facing, space=chosen.space, up=chosen.up,
                         feet=chosen.feet)
     analysis = analyze_pair(pair)
     store_analysis(settings, analysis)
-    return pair, analysis
+    return Analysed(pair, analysis, read.notes)
 
 
-def blend_scene(settings, progress=None) -> BlendResult:
-    """Extract both sources' actions and blend them as the settings say."""
+def blend_scene(settings, progress=None) -> tuple[BlendResult, tuple[str, ...]]:
+    """Read both sources and blend them as the settings say; the sources' notes too."""
     progress = progress or (lambda fraction, text: None)
     progress(0.05, "extract")
-    clip_a = pipeline.extract_clip(settings.source_a)
-    clip_b = pipeline.extract_clip(settings.source_b)
+    read = read_scene_sources(settings)
     progress(0.3, "analyze and blend")
-    result = blend_clips(clip_a, clip_b, blend_settings(settings))
+    result = blend_clips(read.clip_a, read.clip_b, blend_settings(settings))
     store_analysis(settings, result.analysis)
-    return result
+    return result, read.notes
 
 
-def bake_scene(context, progress=None, *, in_place: bool = False) -> tuple[bpy.types.Object, BlendResult]:
-    """Blend and bake: a new result armature, or (in place) new keys on the current result's action.
+@dataclass(frozen=True)
+class Baked:
+    """A bake: the armature that plays it, its action, the blend, and the sources' notes."""
 
-    In place needs a result baked from the current base and still in the scene; raises
+    obj: bpy.types.Object
+    action: bpy.types.Action
+    result: BlendResult
+    source_notes: tuple[str, ...]
+
+    @property
+    def notes(self) -> tuple[str, ...]:
+        return self.source_notes + self.result.notes
+
+
+def result_action(settings) -> bpy.types.Action | None:
+    """The action of the last bake: the one baked onto the base rig, else the result armature's."""
+    if settings.result_action is not None:
+        return settings.result_action
+    return compat.assigned_action(settings.result) if settings.result is not None else None
+
+
+def _rekeyable(settings, scene, sources: tuple[Source, Source]) -> bool:
+    """Is the last bake one Live may key again: of the current base and target, and no source's action?"""
+    base = base_source(settings, sources).obj
+    source_actions = tuple(source.resolved_action() for source in sources)
+    if settings.target == targets.ONTO_BASE:
+        return settings.result == base and targets.is_onto_base_result(settings.result_action, base, source_actions)
+    return (settings.result_action is None and pipeline.is_result_of(settings.result, base, scene)
+            and compat.assigned_action(settings.result) not in source_actions)
+
+
+def bake_scene(context, progress=None, *, in_place: bool = False) -> Baked:
+    """Blend and bake as the Target says: onto a new armature, or onto the base rig; in place,
+    new keys on the last bake's own action (Live).
+
+    In place needs a bake of the current base and target that is no source's action; raises
     otherwise (Live then asks for a bake).
     """
     settings = context.scene.pca_blend
-    base = base_object(settings)
-    if in_place and not pipeline.is_result_of(settings.result, base, context.scene):
-        raise PcaBlendError("bake a result for the current A, B and base first")
+    sources = scene_sources(settings)
+    base = base_source(settings, sources)
+    if in_place and not _rekeyable(settings, context.scene, sources):
+        raise PcaBlendError("bake a result for the current A, B, base and target first")
     progress = progress or (lambda fraction, text: None)
-    result = blend_scene(settings, progress)
+    result, notes = blend_scene(settings, progress)
     settings.n_components = result.n_components
     progress(0.6, "bake")
-    # The result plays at the base clip's frame rate, whichever clip is the base now.
-    pipeline.set_scene_timing(context.scene, result.clip, max(context.scene.frame_end, result.clip.frame_count))
     if in_place:
-        pipeline.rebake_in_place(settings.result, result.clip)
-        return settings.result, result
-    obj = pipeline.bake_result(context, base, result.clip)
-    settings.result = obj
-    return obj, result
+        action = result_action(settings)
+        targets.rekey(settings.result, action, base, result.clip, result.clip.name)
+        baked = Baked(settings.result, action, result, notes)
+    elif settings.target == targets.ONTO_BASE:
+        action = targets.bake_onto_base(context, base, result.clip, result.clip.name)
+        settings.result, settings.result_action = base.obj, action
+        baked = Baked(base.obj, action, result, notes)
+    else:
+        obj = targets.bake_new_armature(context, base, result.clip)
+        settings.result, settings.result_action = obj, None
+        baked = Baked(obj, compat.assigned_action(obj), result, notes)
+    if rigs.has_stored_skeleton(base.obj):
+        # A BVH pair's result plays at the base clip's frame rate; a rig's keeps its scene's.
+        scene = context.scene
+        pipeline.set_scene_timing(scene, result.clip, max(scene.frame_end, result.clip.frame_count))
+    return baked
