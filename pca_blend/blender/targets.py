@@ -102,6 +102,7 @@ def bake_onto_base(context: bpy.types.Context, base_source: Source, clip: Clip, 
     tracks_before = len(obj.animation_data.nla_tracks) if had_animation else 0
     with pipeline.nothing_left_on_failure():
         action = bpy.data.actions.new(name)
+        name = action.name  # Blender's, if another action has that name: the track and strip take it too
         try:
             slot = channels.write_action(obj, clip, action, frames=frames, scene=context.scene)
             _tag(action, obj)
