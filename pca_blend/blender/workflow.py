@@ -43,7 +43,8 @@ def actions_listing(obj: bpy.types.Object) -> str:
 def scene_sources(settings) -> tuple[Source, Source]:
     """A and B as the panel names them, checked: armatures, and actions that animate them."""
     sources = []
-    for label, obj, action in (("A", settings.source_a, settings.action_a), ("B", settings.source_b, settings.action_b)):
+    picked = (("A", settings.source_a, settings.action_a), ("B", settings.source_b, settings.action_b))
+    for label, obj, action in picked:
         if obj is None:
             raise PcaBlendError(f"pick an armature for {label}")
         if obj.type != 'ARMATURE':
