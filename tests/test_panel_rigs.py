@@ -538,3 +538,44 @@ def test_live_rekeys_a_new_armatures_action_in_place_on_the_rigs_timeline(blende
     expected = expected_blend(settings, Source(obj, walk), Source(obj, run)).clip
     assert result.name == action.name == expected.name
     assert_same_motion(targets.result_clip(result, action), expected)
+
+
+def test_a_rig_in_nla_tweak_mode_is_refused_by_name_and_keeps_everything(blender):
+    obj, walk, run = _rig_with_history(blender, RIG_KINDS["glTF"])
+    settings = blender.context.scene.pca_blend
+    _pick(settings, obj, walk, obj, run, target='BASE')
+    obj.animation_data.use_tweak_mode = True  # editing the top strip ('idle') in place
+    before, keys = _datablocks(blender), _every_key(blender)
+    with pytest.raises(RuntimeError, match="armature 'gltf_rig' is in NLA tweak mode: leave it"):
+        blender.ops.pca_blend.bake()
+    assert _datablocks(blender) == before and _identical(keys, _every_key(blender))
+    obj.animation_data.use_tweak_mode = False
+
+
+def test_a_rig_whose_nla_is_switched_off_gets_the_blend_and_a_warning_saying_so(blender):
+    from pca_blend.blender import workflow
+
+    obj, walk, run = _rig_with_history(blender, RIG_KINDS["glTF"])
+    settings = blender.context.scene.pca_blend
+    _pick(settings, obj, walk, obj, run, target='BASE')
+    obj.animation_data.use_nla = False
+    baked = workflow.bake_scene(blender.context)
+    assert not obj.animation_data.use_nla  # the user's switch stays as it was
+    assert "the NLA is switched off for 'gltf_rig': switch it on in the NLA editor to play the blend's track" \
+        in baked.notes
+
+
+def test_a_new_armature_copied_from_a_rig_in_tweak_mode_plays_only_the_blend(blender):
+    from pca_blend.blender import channels, compat
+
+    obj, walk, run = _rig_with_history(blender, RIG_KINDS["glTF"])
+    settings = blender.context.scene.pca_blend
+    _pick(settings, obj, walk, obj, run, target='NEW')
+    obj.animation_data.use_tweak_mode = True
+    assert blender.ops.pca_blend.bake() == {'FINISHED'}
+    result = settings.result
+    assert obj.animation_data.use_tweak_mode  # the base as it was
+    assert not result.animation_data.use_tweak_mode and len(result.animation_data.nla_tracks) == 0
+    read = channels.read_action(result, compat.assigned_action(result))
+    assert_poses_as(blender, result, read.clip, read.frames, [0, 9])
+    obj.animation_data.use_tweak_mode = False

@@ -282,6 +282,7 @@ def result_armature(context: bpy.types.Context, base_obj: bpy.types.Object, name
     for pose_bone in obj.pose.bones:
         pose_bone.color.palette = 'DEFAULT'
     if obj.animation_data is not None:
+        obj.animation_data.use_tweak_mode = False  # a base in NLA tweak mode: the copy is not
         for track in list(obj.animation_data.nla_tracks):
             obj.animation_data.nla_tracks.remove(track)
     obj[RESULT_PROPERTY] = base_obj.name

@@ -94,6 +94,9 @@ def bake_onto_base(context: bpy.types.Context, base_source: Source, clip: Clip, 
     they are; on failure nothing is added.
     """
     obj = base_source.obj
+    if obj.animation_data is not None and obj.animation_data.use_tweak_mode:
+        raise PcaBlendError(f"armature {quote(obj.name)} is in NLA tweak mode: leave it (Tab in the NLA editor) "
+                            "before baking onto it")
     name = blender_text(name)
     clip = clip_on_armature(clip.with_motion(clip.motion, name=name), obj)
     pipeline.check_bakeable(clip)
@@ -117,6 +120,15 @@ def bake_onto_base(context: bpy.types.Context, base_source: Source, clip: Clip, 
                 obj.animation_data.nla_tracks.remove(obj.animation_data.nla_tracks[-1])
             raise
         return action
+
+
+def playing_note(obj: bpy.types.Object) -> str | None:
+    """What keeps the armature from playing its NLA tracks (so a blend baked onto it), if anything."""
+    anim = obj.animation_data
+    if anim is not None and not anim.use_nla:
+        return (f"the NLA is switched off for {quote(obj.name)}: switch it on in the NLA editor to play the "
+                "blend's track")
+    return None
 
 
 def tracks_playing(obj: bpy.types.Object, action: bpy.types.Action) -> list[bpy.types.NlaTrack]:

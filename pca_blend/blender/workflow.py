@@ -120,7 +120,8 @@ def blend_scene(settings, progress=None) -> tuple[BlendResult, tuple[str, ...]]:
 
 @dataclass(frozen=True)
 class Baked:
-    """A bake: the armature that plays it, its action, the blend, and the sources' notes."""
+    """A bake: the armature that plays it, its action, the blend, and what to tell of the
+    sources and the target (bones left at rest, an NLA switched off)."""
 
     obj: bpy.types.Object
     action: bpy.types.Action
@@ -172,7 +173,8 @@ def bake_scene(context, progress=None, *, in_place: bool = False) -> Baked:
     elif settings.target == targets.ONTO_BASE:
         action = targets.bake_onto_base(context, base, result.clip, result.clip.name)
         settings.result, settings.result_action = base.obj, action
-        baked = Baked(base.obj, action, result, notes)
+        off = targets.playing_note(base.obj)
+        baked = Baked(base.obj, action, result, notes + ((off,) if off else ()))
     else:
         obj = targets.bake_new_armature(context, base, result.clip)
         settings.result, settings.result_action = obj, None
