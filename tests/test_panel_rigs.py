@@ -426,13 +426,22 @@ def test_a_failed_bake_onto_the_base_rig_adds_no_action_and_no_track(blender, mo
     assert settings.result is None and settings.result_action is None
 
 
-def test_compare_needs_a_result_armature_of_its_own(blender):
+def test_compare_needs_three_armatures(blender):
     obj, walk, run = _rig_with_walk_and_run(blender, RIG_KINDS["glTF"])
+    other = make_rig(blender, RigSpec(name="other"))
+    theirs = key_motion(blender, other, RigSpec(name="other"), make_motion(FRAMES, seed=61), "theirs",
+                        range(1, FRAMES + 1))
     settings = blender.context.scene.pca_blend
     _pick(settings, obj, walk, obj, run, target='BASE')
     blender.ops.pca_blend.bake()
-    assert not blender.ops.pca_blend.compare.poll()
+    assert not blender.ops.pca_blend.compare.poll()  # the blend plays on the base rig itself
     assert blender.ops.pca_blend.export_bvh.poll()
+    _pick(settings, obj, walk, obj, run, target='NEW')
+    blender.ops.pca_blend.bake()
+    assert not blender.ops.pca_blend.compare.poll()  # A and B are one armature
+    _pick(settings, obj, walk, other, theirs, target='NEW')
+    blender.ops.pca_blend.bake()
+    assert blender.ops.pca_blend.compare.poll()
 
 
 def test_an_onto_base_result_exports_as_bvh_in_the_rigs_own_hierarchy(blender, tmp_path):
@@ -579,3 +588,13 @@ def test_a_new_armature_copied_from_a_rig_in_tweak_mode_plays_only_the_blend(ble
     read = channels.read_action(result, compat.assigned_action(result))
     assert_poses_as(blender, result, read.clip, read.frames, [0, 9])
     obj.animation_data.use_tweak_mode = False
+
+
+def test_after_its_blend_action_is_deleted_the_base_rigs_own_action_is_no_result(blender):
+    obj, walk, run = _rig_with_walk_and_run(blender, RIG_KINDS["glTF"])
+    settings = blender.context.scene.pca_blend
+    _pick(settings, obj, walk, obj, run, target='BASE')
+    blender.ops.pca_blend.bake()
+    blender.data.actions.remove(settings.result_action)
+    assert settings.result == obj and settings.result_action is None
+    assert not blender.ops.pca_blend.export_bvh.poll()  # walk, which the rig plays, is not the blend

@@ -134,10 +134,15 @@ class Baked:
 
 
 def result_action(settings) -> bpy.types.Action | None:
-    """The action of the last bake: the one baked onto the base rig, else the result armature's."""
+    """The action of the last bake: the one baked onto the base rig, else the action of a result
+    armature (one pca_blend made); None for any other armature (such as a source whose blend
+    was deleted: its own action is no result)."""
     if settings.result_action is not None:
         return settings.result_action
-    return compat.assigned_action(settings.result) if settings.result is not None else None
+    obj = settings.result
+    if obj is None or targets.RESULT_PROPERTY not in obj:
+        return None
+    return compat.assigned_action(obj)
 
 
 def _rekeyable(settings, scene, sources: tuple[Source, Source]) -> bool:
