@@ -598,3 +598,27 @@ def test_after_its_blend_action_is_deleted_the_base_rigs_own_action_is_no_result
     blender.data.actions.remove(settings.result_action)
     assert settings.result == obj and settings.result_action is None
     assert not blender.ops.pca_blend.export_bvh.poll()  # walk, which the rig plays, is not the blend
+
+
+def test_a_bone_only_one_action_moves_blends_from_its_rest_offset_in_the_other(blender):
+    """glTF actions often key the translation of some bones in one animation and not in another."""
+    from pca_blend.blender import compat, targets
+    from pca_blend.blender.sources import Source, read_sources
+
+    spec = RIG_KINDS["glTF"]
+    obj, walk, run = _rig_with_walk_and_run(blender, spec)
+    compat.assign(obj, run)
+    arm = obj.pose.bones["LeftArm"]
+    for frame in range(1, FRAMES - 3):
+        arm.location = (0.002 * frame, 0.0, -0.001 * frame)
+        arm.keyframe_insert("location", frame=float(frame), group="LeftArm")
+    compat.assign(obj, walk)
+    read = read_sources(Source(obj, walk), Source(obj, run))
+    assert [j.name for j in read.clip_a.skeleton.joints if j.has_position] == [ROOT, "LeftArm"]
+    offset = read.clip_a.skeleton.joints[read.clip_a.skeleton.joint_index("LeftArm")].offset
+    np.testing.assert_allclose(_positions(read.clip_a, "LeftArm"), np.broadcast_to(offset, (FRAMES, 3)), atol=1e-6)
+    settings = blender.context.scene.pca_blend
+    _pick(settings, obj, walk, obj, run, base='B', target='BASE')
+    assert blender.ops.pca_blend.bake() == {'FINISHED'}
+    expected = expected_blend(settings, Source(obj, walk), Source(obj, run)).clip
+    assert_same_motion(targets.result_clip(obj, settings.result_action), expected)

@@ -3,7 +3,8 @@
 The panel and the batch command both name their sources this way, so two actions of one
 armature can be A and B. Reading a pair gives the core's two clips in one layout: joint names
 matched up to the usual prefixes (``mixamorig:``, ``DEF-``, a namespace) and, for rigs (not
-BVH files, whose channels are the data), B's rotations re-expressed in A's Euler orders.
+BVH files, whose channels are the data), B's rotations re-expressed in A's Euler orders and
+position channels on every bone either action moves.
 """
 
 from __future__ import annotations
@@ -14,8 +15,8 @@ import bpy
 
 from ..core.errors import PcaBlendError
 from ..core.io.messages import quote
-from ..core.motion.clip import Clip
-from ..core.motion.skeletons import conformed
+from ..core.motion.clip import Clip, Skeleton
+from ..core.motion.skeletons import conformed, match_joint_names
 from . import channels, compat, rigs
 
 
@@ -72,13 +73,35 @@ def source_name(source: Source) -> str:
     return source.resolved_action().name
 
 
+def _moved_bones(source: Source) -> set[str]:
+    """Bones the source's clip gives position channels of its own: those its action keys
+    ``location`` on (a stored BVH layout's own, for a pca_blend import)."""
+    if rigs.has_stored_skeleton(source.obj):
+        return {joint.name for joint in rigs.stored_skeleton(source.obj)[0].joints if joint.has_position}
+    return rigs.location_keyed_bones(source.obj, source.resolved_action())
+
+
+def _skeletons(a: Source, b: Source) -> tuple[Skeleton | None, Skeleton | None]:
+    """Each rig's skeleton with position channels on the bones either action moves (matched
+    across the armatures by name), so that a bone one action keys ``location`` on and the other
+    does not (or not yet) is one layout; None for a stored BVH layout (the file's own)."""
+    moved_a, moved_b = _moved_bones(a), _moved_bones(b)
+    a_to_b = match_joint_names([bone.name for bone in a.obj.data.bones], [bone.name for bone in b.obj.data.bones])
+    b_to_a = {name_b: name_a for name_a, name_b in a_to_b.items()}
+    wanted = ((a, moved_a | {b_to_a[n] for n in moved_b if n in b_to_a}),
+              (b, moved_b | {a_to_b[n] for n in moved_a if n in a_to_b}))
+    return tuple(None if rigs.has_stored_skeleton(source.obj) else rigs.built_skeleton(source.obj, bones)
+                 for source, bones in wanted)
+
+
 def read_sources(a: Source, b: Source, scene: bpy.types.Scene | None = None) -> SourceClips:
     """Both sources as clips in one layout (see the module note)."""
     check_distinct(a, b)
     scene = scene or bpy.context.scene
     read = []
-    for source in (a, b):
-        result = channels.read_action(source.obj, source.resolved_action(), scene=scene, name=source_name(source))
+    for source, skeleton in zip((a, b), _skeletons(a, b)):
+        result = channels.read_action(source.obj, source.resolved_action(), skeleton=skeleton, scene=scene,
+                                      name=source_name(source))
         where = source.obj.get(rigs.SOURCE_PROPERTY, "") or source.describe()
         read.append((result.clip.with_motion(result.clip.motion, source=where), result.unanimated_joints))
     (clip_a, unanimated_a), (clip_b, unanimated_b) = read
