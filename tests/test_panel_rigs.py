@@ -622,3 +622,22 @@ def test_a_bone_only_one_action_moves_blends_from_its_rest_offset_in_the_other(b
     assert blender.ops.pca_blend.bake() == {'FINISHED'}
     expected = expected_blend(settings, Source(obj, walk), Source(obj, run)).clip
     assert_same_motion(targets.result_clip(obj, settings.result_action), expected)
+
+
+def test_a_bvh_pair_bakes_onto_its_base_armature_as_it_bakes_onto_a_new_one(scene, bpy_module, samples):
+    from pca_blend.blender import channels, compat, targets
+
+    settings = scene.pca_blend
+    assert bpy_module.ops.pca_blend.import_pair(filepath_a=str(samples[0]), filepath_b=str(samples[1])) == {'FINISHED'}
+    base = settings.source_b
+    own, keys = compat.assigned_action(base), fcurve_keys(settings.source_b)
+    assert bpy_module.ops.pca_blend.bake() == {'FINISHED'}
+    new_armature = channels.read_clip(settings.result)
+    settings.target = 'BASE'
+    assert bpy_module.ops.pca_blend.bake() == {'FINISHED'}
+    assert settings.result == base and compat.assigned_action(base) == own
+    after = fcurve_keys(base)  # the armature's own action, byte for byte
+    assert after.keys() == keys.keys() and all(np.array_equal(after[k], keys[k]) for k in keys)
+    read = channels.read_action(base, settings.result_action)
+    np.testing.assert_allclose(read.frames, np.arange(1, new_armature.frame_count + 1))
+    assert_same_motion(targets.result_clip(base, settings.result_action), new_armature)
