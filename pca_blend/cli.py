@@ -253,7 +253,7 @@ def run(args, progress=None) -> dict:
 
     import bpy  # the batch command drives Blender itself
 
-    from .blender import compat, files, pipeline, rigs, writers
+    from .blender import compat, files, pipeline, targets, writers
     from .blender.sources import check_distinct
 
     stage("read", 0.0)
@@ -308,17 +308,10 @@ def run(args, progress=None) -> dict:
     stage("bake", 0.6)
     base_obj = base_source.obj
     if args.onto_base:
-        from .blender.onto_base import bake_onto_base  # to become blender.targets' own
-
-        action = bake_onto_base(context, base_source, result.clip, result.clip.name)
+        action = targets.bake_onto_base(context, base_source, result.clip, result.clip.name)
         baked = writers.Result(base_obj, action, result.clip)
-    else:
-        if rigs.has_stored_skeleton(base_obj):  # a BVH: one key a frame from 1, as its import keys it
-            result_obj = pipeline.bake_result(context, base_obj, result.clip)
-        else:  # a rig: keyed on its action's timeline, at the result's rate there
-            frames = read.frames_a if args.base == "a" else read.frames_b
-            result_obj = pipeline.bake_result(context, base_obj, result.clip, first_frame=float(frames[0]),
-                                              frame_seconds=rigs.seconds_per_frame(base_obj, context.scene))
+    else:  # a BVH: one key a frame from 1, as its import keys it; a rig: on its action's timeline
+        result_obj = targets.bake_new_armature(context, base_source, result.clip)
         baked = writers.Result(result_obj, compat.assigned_action(result_obj), result.clip)
     done("bake")
 

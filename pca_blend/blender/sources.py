@@ -7,7 +7,7 @@ Blender's exporter and a Y-up one), helper leaf bones that carry no motion and t
 rig lacks (the ``*_end`` bones of Blender's FBX exporter) are dropped with a note, joint names
 are matched up to the usual prefixes (``mixamorig:``, ``DEF-``, a namespace) and, for rigs
 (not BVH files, whose channels are the data), the other's rotations are re-expressed in the
-base's Euler orders.
+base's Euler orders and position channels go on every bone either action moves.
 """
 
 from __future__ import annotations
@@ -20,8 +20,8 @@ import numpy as np
 from ..core.errors import PcaBlendError
 from ..core.io.messages import quote
 from ..core.motion.axes import reoriented
-from ..core.motion.clip import Clip
-from ..core.motion.skeletons import conformed, helper_leaves, without_joints
+from ..core.motion.clip import Clip, Skeleton
+from ..core.motion.skeletons import conformed, helper_leaves, match_joint_names, without_joints
 from . import channels, compat, rigs
 
 
@@ -90,6 +90,27 @@ def source_name(source: Source) -> str:
     return source.resolved_action().name
 
 
+def _moved_bones(source: Source) -> set[str]:
+    """Bones the source's clip gives position channels of its own: those its action keys
+    ``location`` on (a stored BVH layout's own, for a pca_blend import)."""
+    if rigs.has_stored_skeleton(source.obj):
+        return {joint.name for joint in rigs.stored_skeleton(source.obj)[0].joints if joint.has_position}
+    return rigs.location_keyed_bones(source.obj, source.resolved_action())
+
+
+def _skeletons(a: Source, b: Source) -> tuple[Skeleton | None, Skeleton | None]:
+    """Each rig's skeleton with position channels on the bones either action moves (matched
+    across the armatures by name), so that a bone one action keys ``location`` on and the other
+    does not (or not yet) is one layout; None for a stored BVH layout (the file's own)."""
+    moved_a, moved_b = _moved_bones(a), _moved_bones(b)
+    a_to_b = match_joint_names([bone.name for bone in a.obj.data.bones], [bone.name for bone in b.obj.data.bones])
+    b_to_a = {name_b: name_a for name_a, name_b in a_to_b.items()}
+    wanted = ((a, moved_a | {b_to_a[n] for n in moved_b if n in b_to_a}),
+              (b, moved_b | {a_to_b[n] for n in moved_a if n in a_to_b}))
+    return tuple(None if rigs.has_stored_skeleton(source.obj) else rigs.built_skeleton(source.obj, bones)
+                 for source, bones in wanted)
+
+
 def read_sources(a: Source, b: Source, scene: bpy.types.Scene | None = None, *, base: str = "a") -> SourceClips:
     """Both sources as clips in the layout of the `base` source, 'a' or 'b' (see the module
     note): a result of the pair then fits the base's armature."""
@@ -98,8 +119,9 @@ def read_sources(a: Source, b: Source, scene: bpy.types.Scene | None = None, *, 
     check_distinct(a, b)
     scene = scene or bpy.context.scene
     read = []
-    for source in (a, b):
-        result = channels.read_action(source.obj, source.resolved_action(), scene=scene, name=source_name(source))
+    for source, skeleton in zip((a, b), _skeletons(a, b)):
+        result = channels.read_action(source.obj, source.resolved_action(), skeleton=skeleton, scene=scene,
+                                      name=source_name(source))
         where = source.obj.get(rigs.SOURCE_PROPERTY, "") or source.describe()
         read.append((result.clip.with_motion(result.clip.motion, source=where), result.unanimated_joints,
                      result.frames))
