@@ -288,7 +288,8 @@ def run(args, progress=None) -> dict:
     stage("analyze", 0.5)
     feet = None if args.feet is None else tuple(name.strip() for name in args.feet.split(","))
     pair = prepare_pair(clip_a, clip_b, base=args.base, frame_count=args.frames, align=args.align,
-                        align_facing=args.align_facing, space=args.space, up=args.up, feet=feet)
+                        align_facing=args.align_facing, space=args.space, up=args.up, feet=feet,
+                        still_a=read.still_a, still_b=read.still_b)
     analysis = analyze_pair(pair)
     n = choose_n_components(analysis, args.n_components, args.sigma)
     done("analyze")

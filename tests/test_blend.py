@@ -190,3 +190,40 @@ def test_clips_without_glitches_report_no_spikes():
 
     a, b = read_bvh(SAMPLE_DIR / "walk_a.bvh"), read_bvh(SAMPLE_DIR / "walk_b.bvh")
     assert blend_clips(a, b, BlendSettings(foot_lock=False)).pair.input_spikes == ()
+
+
+def _rotations_of(clip, name):
+    from pca_blend.core.rotations.euler import euler_to_matrix
+
+    index = clip.skeleton.joint_index(name)
+    return euler_to_matrix(clip.motion[:, clip.skeleton.joint_rotation_columns(index)],
+                           clip.skeleton.joints[index].rotation_order)
+
+
+@pytest.mark.parametrize("space", ["tangent", "euler"])
+def test_a_joint_only_one_source_animates_keeps_that_ones_motion(space):
+    """B's source leaves Head unanimated (at rest, all zeros): with `still`, an even mix of A
+    and B carries A's Head exactly, where without it the Head would move half as far."""
+    from pca_blend.core.rotations.so3 import geodesic_angle
+
+    a = walk(120, 1, name="a")
+    b = walk(100, 2, name="b")
+    head = b.skeleton.joint_index("Head")
+    motion = b.motion.copy()
+    motion[:, b.skeleton.joint_rotation_columns(head)] = 0.0
+    b = b.with_motion(motion)
+    settings = BlendSettings(recipe="0.5*A + 0.5*B", n_components=3, base="a", space=space, foot_lock=False,
+                             clamp_deg=None)
+    kept = blend_clips(a, b, settings, still=((), ("Head",)))
+    pair = kept.pair
+    columns = [k for k, label in enumerate(pair.layout.labels) if label.startswith("Head.")]
+    np.testing.assert_allclose(pair.b_on_base[:, columns], pair.a_on_base[:, columns], atol=1e-12)
+    np.testing.assert_allclose(pair.fit_b[:, columns], pair.fit_a[:, columns], atol=1e-12)
+    error = geodesic_angle(_rotations_of(kept.clip, "Head"), _rotations_of(a, "Head"))
+    assert np.degrees(error).max() < 1e-6
+    halved = blend_clips(a, b, settings)
+    assert np.degrees(geodesic_angle(_rotations_of(halved.clip, "Head"), _rotations_of(a, "Head"))).max() > 5
+    # Other joints are untouched by it, and a joint both leave still stays at rest.
+    np.testing.assert_allclose(halved.clip.motion[:, 3:6], kept.clip.motion[:, 3:6], atol=1e-9)
+    both = blend_clips(a, b.with_motion(motion), settings, still=(("Head",), ("Head",)))
+    np.testing.assert_allclose(both.pair.a_on_base[:, columns], halved.pair.a_on_base[:, columns], atol=1e-12)

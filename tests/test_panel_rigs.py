@@ -136,8 +136,8 @@ def expected_blend(settings, source_a, source_b):
     from pca_blend.blender.sources import read_sources
     from pca_blend.core.method.blend import blend_clips
 
-    read = read_sources(source_a, source_b)
-    return blend_clips(read.clip_a, read.clip_b, workflow.blend_settings(settings))
+    read = read_sources(source_a, source_b, base=settings.base.lower())
+    return blend_clips(read.clip_a, read.clip_b, workflow.blend_settings(settings), still=(read.still_a, read.still_b))
 
 
 def assert_poses_as(bpy, obj, clip, action_frames, rows):
@@ -263,8 +263,9 @@ def test_an_armature_that_plays_no_action_asks_for_one_of_its_actions(blender):
         blender.ops.pca_blend.analyze()
 
 
-def test_bones_an_action_leaves_at_rest_are_reported_as_warnings(blender):
-    from pca_blend.blender import workflow
+def test_bones_one_action_leaves_unanimated_take_the_others_motion_and_are_reported(blender):
+    from pca_blend.blender import targets, workflow
+    from pca_blend.blender.sources import Source
 
     spec = RIG_KINDS["Mixamo"]
     obj = make_rig(blender, spec)
@@ -272,14 +273,31 @@ def test_bones_an_action_leaves_at_rest_are_reported_as_warnings(blender):
     walk = key_motion(blender, obj, spec, make_motion(FRAMES, seed=54, bones=[n for n in BONE_NAMES
                                                                                if n not in still]),
                       "walk", range(1, FRAMES + 1))
-    run = key_motion(blender, obj, spec, make_motion(FRAMES, seed=55), "run", range(1, FRAMES + 1))
-    _pick(blender.context.scene.pca_blend, obj, walk, obj, run)
-    analysed = workflow.analyze_scene(blender.context.scene.pca_blend)
-    assert "A's action does not animate 'mixamorig:Neck', 'mixamorig:Head': held at rest" in analysed.notes
+    run = key_motion(blender, obj, spec, make_motion(FRAMES, seed=55, bones=[n for n in BONE_NAMES
+                                                                              if n != "Head"]),
+                     "run", range(1, FRAMES + 1))
+    settings = blender.context.scene.pca_blend
+    _pick(settings, obj, walk, obj, run, base='A', recipe='CUSTOM', custom_recipe="0.5*A + 0.5*B",
+          target='BASE')
+    analysed = workflow.analyze_scene(settings)
+    assert "A's action does not animate 'mixamorig:Head': held at rest" in analysed.notes
+    assert "A's action does not animate 'mixamorig:Neck': B's motion is kept there" in analysed.notes
+    # The Neck, which only run moves, moves as in run: an even mix of the two carries it whole.
+    assert blender.ops.pca_blend.bake() == {'FINISHED'}
+    result = targets.result_clip(obj, settings.result_action)
+    expected = expected_blend(settings, Source(obj, walk), Source(obj, run)).clip
+    assert_same_motion(result, expected)
+    run_neck = _rotations(analysed.pair.clip_b, "mixamorig:Neck")
+    paired = analysed.pair.pairing.other_positions  # run's frames on walk's timeline
+    nearest = np.clip(np.rint(paired).astype(int), 0, FRAMES - 1)
+    exact = np.abs(paired - nearest) < 1e-9
+    assert exact.sum() >= 2
+    error = geodesic_angle(_rotations(result, "mixamorig:Neck")[exact], run_neck[nearest[exact]])
+    assert np.degrees(error).max() < ROTATION_TOLERANCE_DEG
 
 
 def test_two_characters_with_other_prefixes_rolls_and_modes_blend_onto_either_base(blender):
-    """A blend takes A's joint names; baked onto B (the base), it is keyed on B's own bones."""
+    """A pair is read in the base's layout (B's names, rolls, modes), baked onto B's own bones."""
     from pca_blend.blender import compat, targets
     from pca_blend.blender.sources import Source
 
@@ -289,14 +307,14 @@ def test_two_characters_with_other_prefixes_rolls_and_modes_blend_onto_either_ba
     obj_b = make_rig(blender, spec_b)
     run = key_motion(blender, obj_b, spec_b, make_motion(FRAMES - 4, seed=57), "run", range(1, FRAMES - 3))
     settings = blender.context.scene.pca_blend
-    names = {spec_a.prefix + name: name for name in BONE_NAMES}
     for target in ('NEW', 'BASE'):
         _pick(settings, obj_a, walk, obj_b, run, base='B', target=target)
         assert blender.ops.pca_blend.bake() == {'FINISHED'}
         action = settings.result_action or compat.assigned_action(settings.result)
         assert (settings.result == obj_b) == (target == 'BASE')
         expected = expected_blend(settings, Source(obj_a, walk), Source(obj_b, run))
-        assert_same_motion(targets.result_clip(settings.result, action), expected.clip, names)
+        assert expected.clip.skeleton.joint_names[0] == ROOT  # B's name, not 'mixamorig:' + ROOT
+        assert_same_motion(targets.result_clip(settings.result, action), expected.clip)
 
 
 # --- onto the base rig ----------------------------------------------------------------------

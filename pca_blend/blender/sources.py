@@ -55,14 +55,22 @@ class SourceClips:
     dropped_b: tuple[str, ...] = ()
     frames_a: np.ndarray | None = None  # (F_a,) the action frames each clip frame was read at
     frames_b: np.ndarray | None = None
+    still_a: tuple[str, ...] = ()  # A's unanimated joints by their names in the pair's layout
+    still_b: tuple[str, ...] = ()
 
     @property
     def notes(self) -> tuple[str, ...]:
         lines = []
-        for label, joints in (("A", self.unanimated_a), ("B", self.unanimated_b)):
+        for label, other, joints, own, theirs in (("A", "B", self.unanimated_a, self.still_a, self.still_b),
+                                                  ("B", "A", self.unanimated_b, self.still_b, self.still_a)):
             joints = [j for j in joints if j not in (self.dropped_a if label == "A" else self.dropped_b)]
-            if joints:
-                lines.append(f"{label}'s action does not animate {_names(joints)}: held at rest")
+            by_layout = dict(zip(joints, own)) if len(own) == len(joints) else {}
+            at_rest = [j for j in joints if by_layout.get(j) in theirs or j not in by_layout]
+            taken = [j for j in joints if j not in at_rest]
+            if at_rest:
+                lines.append(f"{label}'s action does not animate {_names(at_rest)}: held at rest")
+            if taken:
+                lines.append(f"{label}'s action does not animate {_names(taken)}: {other}'s motion is kept there")
         for label, other, joints in (("A", "B", self.dropped_a), ("B", "A", self.dropped_b)):
             if joints:
                 lines.append(f"{label}'s helper leaf bones {_names(joints)} (unanimated, not in {other}) are left out")
@@ -126,6 +134,7 @@ def read_sources(a: Source, b: Source, scene: bpy.types.Scene | None = None, *, 
         read.append((result.clip.with_motion(result.clip.motion, source=where), result.unanimated_joints,
                      result.frames))
     (clip_a, unanimated_a, frames_a), (clip_b, unanimated_b, frames_b) = read
+    read_names = (clip_a.skeleton.joint_names, clip_b.skeleton.joint_names)
     base_source, other_source = (a, b) if base == "a" else (b, a)
     turn = rigs.file_axes(base_source.obj).T @ rigs.file_axes(other_source.obj)  # other's axes -> base's
     if not np.allclose(turn, np.eye(3)):
@@ -142,5 +151,10 @@ def read_sources(a: Source, b: Source, scene: bpy.types.Scene | None = None, *, 
             clip_b = conformed(clip_a, clip_b)
         else:
             clip_a = conformed(clip_b, clip_a)
+    still = []
+    for names, clip, unanimated, dropped in ((read_names[0], clip_a, unanimated_a, dropped_a),
+                                             (read_names[1], clip_b, unanimated_b, dropped_b)):
+        renamed = match_joint_names(list(names), clip_a.skeleton.joint_names)  # the layout's names are A's
+        still.append(tuple(renamed.get(j, j) for j in unanimated if j not in dropped))
     return SourceClips(clip_a, clip_b, tuple(unanimated_a), tuple(unanimated_b), tuple(dropped_a),
-                       tuple(dropped_b), frames_a, frames_b)
+                       tuple(dropped_b), frames_a, frames_b, still[0], still[1])

@@ -101,7 +101,7 @@ def analyze_scene(settings, progress=None) -> Analysed:
     chosen = blend_settings(settings)
     pair = prepare_pair(read.clip_a, read.clip_b, base=chosen.base, frame_count=chosen.frame_count,
                         align=chosen.align, align_facing=chosen.align_facing, space=chosen.space, up=chosen.up,
-                        feet=chosen.feet)
+                        feet=chosen.feet, still_a=read.still_a, still_b=read.still_b)
     analysis = analyze_pair(pair)
     store_analysis(settings, analysis)
     return Analysed(pair, analysis, read.notes)
@@ -113,7 +113,7 @@ def blend_scene(settings, progress=None) -> tuple[BlendResult, tuple[str, ...]]:
     progress(0.05, "extract")
     read = read_scene_sources(settings)
     progress(0.3, "analyze and blend")
-    result = blend_clips(read.clip_a, read.clip_b, blend_settings(settings))
+    result = blend_clips(read.clip_a, read.clip_b, blend_settings(settings), still=(read.still_a, read.still_b))
     store_analysis(settings, result.analysis)
     return result, read.notes
 

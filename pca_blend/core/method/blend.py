@@ -93,12 +93,14 @@ def result_name(clip_a: Clip, clip_b: Clip, recipe: Recipe, n_components: int) -
     return f"{clip_a.name}+{clip_b.name} {recipe.name} n={n_components}"
 
 
-def blend_clips(clip_a: Clip, clip_b: Clip, settings: BlendSettings = BlendSettings()) -> BlendResult:
-    """The whole method of METHOD.md on two clips, then the clean-up the settings ask for."""
+def blend_clips(clip_a: Clip, clip_b: Clip, settings: BlendSettings = BlendSettings(), *,
+                still: tuple[tuple[str, ...], tuple[str, ...]] = ((), ())) -> BlendResult:
+    """The whole method of METHOD.md on two clips, then the clean-up the settings ask for;
+    `still` names the joints A's and B's sources leave unanimated (see `prepare_pair`)."""
     recipe = parse_recipe(settings.recipe)
     pair = prepare_pair(clip_a, clip_b, base=settings.base, frame_count=settings.frame_count,
                         align=settings.align, align_facing=settings.align_facing, space=settings.space,
-                        up=settings.up, feet=settings.feet)
+                        up=settings.up, feet=settings.feet, still_a=still[0], still_b=still[1])
     analysis = analyze_pair(pair)
     n = choose_n_components(analysis, settings.n_components, settings.sigma)
     return finish_blend(pair, analysis, recipe, n, settings.cleanup)

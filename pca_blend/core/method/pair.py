@@ -30,8 +30,8 @@ from ..rotations.euler import align_branch, unwrap
 from ..rotations.conditioning import euler_warnings
 from ..rotations.spikes import repair_channel_spikes, repair_spikes, spikes_by_joint
 from .heading import apply_heading, remove_heading
-from .spaces import DEFAULT_SPACE, SPACES, EulerSpace, Layout, Poses, TangentSpace, layout_of, nearest_angles, \
-    poses_from_angles, sample_poses
+from .spaces import DEFAULT_SPACE, SPACES, EulerSpace, Layout, Poses, TangentSpace, joints_taken_from, layout_of, \
+    nearest_angles, poses_from_angles, sample_poses
 
 BASES = ("a", "b")
 DEFAULT_BASE = "b"  # as in the paper: the result takes B's root translation
@@ -195,12 +195,15 @@ def _gaits(clips: tuple[Clip, Clip], base: str, up: str, names, notes: list[str]
 def prepare_pair(
     clip_a: Clip, clip_b: Clip, *, base: str = DEFAULT_BASE, frame_count: int | None = None,
     align: str = DEFAULT_ALIGN, align_facing: bool = True, space: str = DEFAULT_SPACE, up: str | None = None,
-    feet: tuple[str, ...] | None = None,
+    feet: tuple[str, ...] | None = None, still_a: tuple[str, ...] = (), still_b: tuple[str, ...] = (),
 ) -> PreparedPair:
     """Check the skeletons, pair the two clips' frames and give their rows in ``space``.
 
     ``up`` ('y' or 'z') overrides the up axis found from the skeleton, ``feet`` (ankle joint
-    names) the feet found from its shape."""
+    names) the feet found from its shape. ``still_a``/``still_b`` name joints A's or B's
+    source does not animate (an action without curves for them): where only one clip
+    animates a joint, the other takes its paired rotations, so the blend keeps that motion
+    instead of halving it towards the rest pose."""
     frame_count = check_request(base, align, space, frame_count)
     _check_clip(clip_a, "A")
     _check_clip(clip_b, "B")
@@ -251,6 +254,12 @@ def prepare_pair(
     other_on_base = sample_poses(layout, other_poses, pairing.other_positions, cyclic=pairing.cyclic_other,
                                  slerp=slerp)
     a_on_base, b_on_base = (base_poses, other_on_base) if base == "a" else (other_on_base, base_poses)
+    from_b, from_a = set(still_a) - set(still_b), set(still_b) - set(still_a)
+    if from_b or from_a:
+        fit_a = joints_taken_from(layout, fit_a, fit_b, from_b)
+        fit_b = joints_taken_from(layout, fit_b, fit_a, from_a)
+        a_on_base = joints_taken_from(layout, a_on_base, b_on_base, from_b)
+        b_on_base = joints_taken_from(layout, b_on_base, a_on_base, from_a)
     rotation_space = TangentSpace.fit(layout, fit_a, fit_b) if space == "tangent" else EulerSpace(layout)
     encode = rotation_space.encode
     return PreparedPair(

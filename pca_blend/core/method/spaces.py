@@ -83,6 +83,21 @@ def poses_from_angles(layout: Layout, angles: np.ndarray) -> Poses:
     return Poses(angles, rotations)
 
 
+def joints_taken_from(layout: Layout, poses: Poses, source: Poses, joints) -> Poses:
+    """``poses`` with the named joints' channels and rotations those of ``source`` (the same
+    frames): where one clip leaves a joint unanimated and the other moves it, the pair then
+    agrees there and any blend keeps the moving one's motion."""
+    names = set(joints)
+    columns = [k for k, label in enumerate(layout.labels) if label.rsplit(".", 1)[0] in names]
+    triples = [j for j, name in enumerate(layout.joints) if name in names]
+    if not columns:
+        return poses
+    angles, rotations = poses.angles.copy(), poses.rotations.copy()
+    angles[:, columns] = source.angles[:, columns]
+    rotations[:, triples] = source.rotations[:, triples]
+    return Poses(angles, rotations)
+
+
 def nearest_angles(layout: Layout, rotations: np.ndarray, reference: np.ndarray) -> np.ndarray:
     """(F, K) ``reference`` with each joint's triple replaced by the Euler triple of
     ``rotations`` nearest it (the same rotation, on the reference's branch)."""
