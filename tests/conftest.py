@@ -103,3 +103,24 @@ def generator():
         yield module
     finally:
         sys.modules.pop(spec.name, None)
+
+
+_exit_status = 0
+
+
+def pytest_sessionfinish(session, exitstatus):
+    global _exit_status
+    _exit_status = int(exitstatus)
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_unconfigure(config):
+    """Under the bpy 4.2 module, a glTF export made in this process leaves Python crashing at
+    interpreter exit (signal 11, after every test has passed and the summary is printed; 4.5
+    and newer exit cleanly). The batch command leaves the same way (`cli.main`): end the
+    process with pytest's own exit status before that teardown."""
+    bpy = sys.modules.get("bpy")
+    if bpy is not None and tuple(bpy.app.version[:2]) < (4, 3):
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(_exit_status)
