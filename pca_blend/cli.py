@@ -267,14 +267,17 @@ def run(args, progress=None) -> dict:
 
     stage("import", 0.1)
     context = bpy.context
-    loaded_a, loaded_b = files.load_inputs(context, args.clip_a, args.clip_b, clips)
+    base_clip = clips.get(args.clip_a if args.base == "a" else args.clip_b)  # a BVH base: its rate is the scene's
+    loaded_a, loaded_b = files.load_inputs(context, args.clip_a, args.clip_b, clips,
+                                           base_clip.frame_time if base_clip else None)
     source_a = files.pick_source(loaded_a, "A", args.armature_a, args.action_a)
     source_b = files.pick_source(loaded_b, "B", args.armature_b, args.action_b)
     check_distinct(source_a, source_b)
     base_source, base_loaded = (source_a, loaded_a) if args.base == "a" else (source_b, loaded_b)
     if base_loaded.clip is not None:  # a BVH base: the scene takes its rate, and both clips' range
-        frame_count = max(loaded.clip.frame_count if loaded.clip else 1 for loaded in (loaded_a, loaded_b))
-        pipeline.set_scene_timing(context.scene, base_loaded.clip, frame_count)
+        loaded_clips = [loaded.clip for loaded in (loaded_a, loaded_b) if loaded.clip is not None]
+        pipeline.set_scene_timing(context.scene, base_loaded.clip,
+                                  pipeline.scene_frame_count(base_loaded.clip, loaded_clips))
     done("import")
 
     stage("extract", 0.4)

@@ -243,6 +243,31 @@ def _write_curves(make: compat.FCurveMaker, curves: list[CurveValues], frames: n
         curve.update()
 
 
+def fill_imported_action(obj: bpy.types.Object, clip: Clip, frames: np.ndarray) -> None:
+    """Key the clip on `frames` into the curves Blender's BVH importer made for the armature
+    from a one-frame copy of the clip's file: the same curves, groups and order, LINEAR keys
+    with the handles the importer leaves (it sets each key's ``co`` and never updates the
+    curve), and the values the importer would key (``rest⁻¹ · R · rest``), computed in numpy
+    and written with ``foreach_set`` instead of one ``co`` at a time from Python.
+    """
+    frames = np.asarray(frames, dtype=float)
+    values = {(path, axis): curve_values
+              for path, axis, _, curve_values in _joint_curves(obj, clip, range(len(clip.skeleton.joints)))}
+    imported = compat.fcurves_of(obj)
+    if {(curve.data_path, curve.array_index) for curve in imported} != values.keys():
+        raise PcaBlendError(f"armature '{obj.name}': Blender's BVH importer keyed other channels than "
+                            "the file's")
+    co = np.empty(2 * frames.size, dtype=np.float32)
+    co[0::2] = frames
+    interpolation = np.full(frames.size, _LINEAR, dtype=np.int32)
+    for curve in imported:
+        points = curve.keyframe_points
+        points.add(frames.size - len(points))
+        co[1::2] = values[(curve.data_path, curve.array_index)]
+        points.foreach_set("co", co)
+        points.foreach_set("interpolation", interpolation)
+
+
 def _joints_to_key(clip: Clip, bones: Iterable[str] | None) -> list[int]:
     names = None if bones is None else set(bones)
     return [i for i, joint in enumerate(clip.skeleton.joints) if names is None or joint.name in names]

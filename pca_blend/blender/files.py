@@ -189,27 +189,30 @@ def _append_blend(context: bpy.types.Context, path: str) -> LoadedFile:
     return loaded
 
 
-def _import_bvh(context: bpy.types.Context, path: str, clip: Clip | None) -> LoadedFile:
+def _import_bvh(context: bpy.types.Context, path: str, clip: Clip | None,
+                frame_seconds: float | None = None) -> LoadedFile:
     clip = clip or pipeline.read_checked(path)
-    obj = pipeline.import_bvh(context, path, clip)
+    obj = pipeline.import_bvh(context, path, clip, frame_seconds)
     action = compat.assigned_action(obj)
     return LoadedFile(path, "BVH", {obj.name: obj}, {action.name: action} if action else {}, {}, clip)
 
 
-def _load(context: bpy.types.Context, path: str, clips: dict[str, Clip], *, open_blend: bool) -> LoadedFile:
+def _load(context: bpy.types.Context, path: str, clips: dict[str, Clip], *, open_blend: bool,
+          frame_seconds: float | None = None) -> LoadedFile:
     kind = input_kind(path)
     if kind == "BVH":
-        return _import_bvh(context, path, clips.get(path))
+        return _import_bvh(context, path, clips.get(path), frame_seconds)
     if kind == ".blend":
         return _open_blend(context, path) if open_blend else _append_blend(context, path)
     return _import_scene_file(context, path, kind)
 
 
 def load_inputs(context: bpy.types.Context, path_a: str, path_b: str,
-                clips: dict[str, Clip] | None = None) -> tuple[LoadedFile, LoadedFile]:
+                clips: dict[str, Clip] | None = None, frame_seconds: float | None = None) -> tuple[LoadedFile, LoadedFile]:
     """Load A's and B's files into one session (see the module note); the same file (not BVH)
-    given twice is loaded once. `clips`: BVH files already read, by path. Returns what each
-    load made, A's then B's."""
+    given twice is loaded once. `clips`: BVH files already read, by path; `frame_seconds`: what
+    a scene frame will last, for BVH keys at their own times (`pipeline.import_bvh`). Returns
+    what each load made, A's then B's."""
     clips = clips or {}
     kinds = input_kind(path_a), input_kind(path_b)
     once = kinds[0] != "BVH" and same_file(path_a, path_b)
@@ -221,7 +224,8 @@ def load_inputs(context: bpy.types.Context, path_a: str, path_b: str,
     loaded: dict[int, LoadedFile] = {}
     with pipeline.nothing_left_on_failure():
         for position, path in enumerate(order):
-            loaded[paths.index(path)] = _load(context, path, clips, open_blend=position == 0 and bool(blends))
+            loaded[paths.index(path)] = _load(context, path, clips, open_blend=position == 0 and bool(blends),
+                                              frame_seconds=frame_seconds)
             if position == 0 and blends:
                 context = bpy.context  # opening a file replaces the context's data
     first = loaded[0]

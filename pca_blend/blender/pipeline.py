@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import math
 import os
 import sys
 from typing import Iterator
@@ -191,12 +192,21 @@ def import_axes(clip: Clip) -> tuple[str, str]:
     return rigs.Z_UP_AXES if find_up_axis(clip.skeleton) == "z" else rigs.DEFAULT_AXES
 
 
-def import_bvh(context: bpy.types.Context, filepath: str, clip: Clip | None = None) -> bpy.types.Object:
+def import_bvh(context: bpy.types.Context, filepath: str, clip: Clip | None = None,
+               frame_seconds: float | None = None) -> bpy.types.Object:
     """Import one BVH file with Blender's importer (rotate mode Native, axes by `import_axes`)
-    and remember its layout and axes."""
+    and remember its layout and axes.
+
+    The importer makes the armature (bone names, rolls, axes, rotation modes) and its action
+    from a one-frame copy of the file; every frame is then keyed in bulk into the curves it
+    made (`channels.fill_imported_action`): the same action the importer makes of the whole
+    file, about ten times sooner. Keys go one a frame from frame 1, or, with `frame_seconds`
+    (what a frame of the scene lasts), at frame ``1 + t / frame_seconds`` for a frame at time
+    t, so that a clip of another rate plays at its own speed in the scene.
+    """
     clip = clip or read_checked(filepath)
     axis_forward, axis_up = import_axes(clip)
-    with nothing_left_on_failure(), _importable_copy(filepath, clip) as path:
+    with nothing_left_on_failure(), _importable_copy(filepath, clip.with_motion(clip.motion[:1])) as path:
         before = set(bpy.data.objects)
         try:
             with blender_output_silenced():  # it prints "parsing bvh", timings, "zero length node found"
@@ -214,30 +224,61 @@ def import_bvh(context: bpy.types.Context, filepath: str, clip: Clip | None = No
                 f"{quote(filepath)}: Blender's BVH importer made {len(obj.data.bones)} bones "
                 f"for {len(clip.skeleton.joints)} joints"
             )
-        # Blender keeps the path (as valid UTF-8) to name the clip when it is extracted again.
-        channels.store_skeleton(obj, clip.with_motion(clip.motion, source=blender_text(filepath)))
-        rigs.store_axes(obj, (axis_forward, axis_up))
+        rigs.store_axes(obj, (axis_forward, axis_up))  # before the keys: they are in these axes
+        step = key_step(clip, frame_seconds)
+        channels.fill_imported_action(obj, clip, 1.0 + step * np.arange(clip.frame_count))
+        # Blender keeps the path (as valid UTF-8) to name the clip when it is extracted again,
+        # and what a frame of its action lasts, so that it is read back at its own times.
+        channels.store_skeleton(obj, clip.with_motion(clip.motion, source=blender_text(filepath)),
+                                None if step == 1.0 else frame_seconds)
         return obj
+
+
+# Frame times closer than this (relative) are one rate written with other digits (.0083333
+# and 0.008333333): one key a frame, as the importer keys it.
+SAME_RATE = 1e-4
+
+
+def key_step(clip: Clip, frame_seconds: float | None) -> float:
+    """Scene frames between the clip's keys when a frame of the scene lasts `frame_seconds`
+    (1 without it, or for the same rate)."""
+    if frame_seconds is None:
+        return 1.0
+    step = clip.frame_time / frame_seconds
+    return 1.0 if abs(step - 1.0) <= SAME_RATE else step
+
+
+def last_key_frame(clip: Clip, frame_seconds: float | None) -> float:
+    """The frame of the clip's last key when a frame of the scene lasts `frame_seconds`."""
+    return 1.0 + (clip.frame_count - 1) * key_step(clip, frame_seconds)
 
 
 def import_bvh_pair(
     context: bpy.types.Context, path_a: str, path_b: str, base: str = "b", progress=None
 ) -> tuple[bpy.types.Object, bpy.types.Object]:
-    """Import clips A and B; the scene takes the base clip's frame rate and both clips' range."""
+    """Import clips A and B; the scene takes the base clip's frame rate and a range holding
+    both clips, each keyed at its own times on the base's rate (`import_bvh`)."""
     progress = progress or (lambda fraction, text: None)
     progress(0.0, f"read {quote(os.path.basename(path_a))}")
     clip_a = read_checked(path_a)
     progress(0.1, f"read {quote(os.path.basename(path_b))}")
     clip_b = read_checked(path_b)
     check_same_layout(clip_a, clip_b)
+    base_clip = clip_a if base == "a" else clip_b
     with nothing_left_on_failure():
         progress(0.2, f"import {quote(os.path.basename(path_a))}")
-        obj_a = import_bvh(context, path_a, clip_a)
+        obj_a = import_bvh(context, path_a, clip_a, base_clip.frame_time)
         progress(0.6, f"import {quote(os.path.basename(path_b))}")
-        obj_b = import_bvh(context, path_b, clip_b)
-    set_scene_timing(context.scene, clip_a if base == "a" else clip_b, max(clip_a.frame_count, clip_b.frame_count))
+        obj_b = import_bvh(context, path_b, clip_b, base_clip.frame_time)
+    set_scene_timing(context.scene, base_clip, scene_frame_count(base_clip, (clip_a, clip_b)))
     progress(1.0, "imported")
     return obj_a, obj_b
+
+
+def scene_frame_count(base_clip: Clip, clips) -> int:
+    """The scene's last frame for `clips` keyed on the base clip's rate: the last key of the
+    longest (a clip of the base's rate ends on its frame count)."""
+    return max(int(math.ceil(last_key_frame(clip, base_clip.frame_time) - 1e-6)) for clip in clips)
 
 
 def set_scene_timing(scene: bpy.types.Scene, clip: Clip, frame_count: int) -> None:
