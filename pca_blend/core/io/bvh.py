@@ -196,7 +196,9 @@ def _lines(chunks: Iterator[str], source: str) -> Iterator[str]:
         held = text.endswith("\r")
         if held:
             text = text[:-1]
-        parts = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
+        if "\r" in text:
+            text = text.replace("\r\n", "\n").replace("\r", "\n")
+        parts = text.split("\n")
         pending = parts.pop() + ("\r" if held else "")
         for line in parts:
             yield line
@@ -454,41 +456,107 @@ def _parse_frames(tokens: _Tokens, skeleton: Skeleton, frame_count: int) -> np.n
     of the motion never has to be held whole, and a bad line stops the reading there.
     """
     channel_count = skeleton.channel_count
-    rows: list[list[str]] = []
-    line_numbers: list[int] = []
-    blocks: list[np.ndarray] = []
-    row_total = 0
-    last_line = tokens.next_row  # last line holding anything, for the truncation message
-    block_rows = max(1, _BLOCK_VALUES // max(channel_count, 1))
+    frames = _Frames(tokens, skeleton, frame_count)
+    block_lines = max(1, _BLOCK_VALUES // max(channel_count, 1))
+    lines: list[str] = []
+    first_index = 0
     for row_index, line in tokens.remaining_lines():
-        words = line.split()
-        if not words:
-            continue
-        line_number = row_index + 1
-        last_line = line_number
-        if row_total == frame_count:
-            raise tokens.error(
-                f"more frame lines than 'Frames: {frame_count}' declares", line_number
-            )
-        if len(words) != channel_count:
-            raise tokens.error(
-                f"frame line has {len(words)} values, expected {channel_count} (one per channel)",
-                line_number,
-            )
-        rows.append(words)
-        line_numbers.append(line_number)
-        row_total += 1
-        if len(rows) == block_rows:
-            blocks.append(_frame_block(tokens, skeleton, rows, line_numbers))
-            rows, line_numbers = [], []
-    if row_total < frame_count:
-        raise tokens.error(f"truncated: expected {frame_count} frames, found {row_total}", last_line)
-    if rows or not blocks:
-        blocks.append(_frame_block(tokens, skeleton, rows, line_numbers))
-    motion = blocks[0] if len(blocks) == 1 else np.concatenate(blocks)
-    rotation_columns = skeleton.rotation_columns()
-    motion[:, rotation_columns] = np.deg2rad(motion[:, rotation_columns])
+        if not lines:
+            first_index = row_index
+        lines.append(line)
+        if len(lines) == block_lines:
+            frames.add(lines, first_index)
+            lines = []
+    if lines:
+        frames.add(lines, first_index)
+    if frames.row_total < frame_count:
+        raise tokens.error(f"truncated: expected {frame_count} frames, found {frames.row_total}", frames.last_line)
+    if not frames.blocks:
+        frames.blocks.append(np.empty((0, channel_count)))
+    motion = frames.blocks[0] if len(frames.blocks) == 1 else np.concatenate(frames.blocks)
+    # Degrees to radians in place, as np.deg2rad does it (x · π/180); positions times 1.
+    scale = np.ones(channel_count)
+    scale[skeleton.rotation_columns()] = math.pi / 180.0
+    np.multiply(motion, scale, out=motion)
     return motion
+
+
+class _Frames:
+    """The frame lines read so far, as blocks of values; knows the frame count reached and the
+    last line holding anything (for the truncation message)."""
+
+    def __init__(self, tokens: _Tokens, skeleton: Skeleton, frame_count: int) -> None:
+        self.tokens = tokens
+        self.skeleton = skeleton
+        self.frame_count = frame_count
+        self.blocks: list[np.ndarray] = []
+        self.row_total = 0
+        self.last_line = tokens.next_row
+
+    def add(self, lines: list[str], first_index: int) -> None:
+        """Convert consecutive lines, the first of them at 0-based index `first_index`."""
+        block = _fast_block(lines, self.skeleton.channel_count)
+        if block is not None and self.row_total + block.shape[0] <= self.frame_count:
+            if block.shape[0]:
+                self.row_total += block.shape[0]
+                self.last_line = first_index + next(i for i in range(len(lines) - 1, -1, -1) if lines[i].strip()) + 1
+                self.blocks.append(block)
+            return
+        self._add_checked(lines, first_index)
+
+    def _add_checked(self, lines: list[str], first_index: int) -> None:
+        """The slow path, word by word, which names the first bad line or value."""
+        tokens, channel_count = self.tokens, self.skeleton.channel_count
+        rows: list[list[str]] = []
+        line_numbers: list[int] = []
+        for offset, line in enumerate(lines):
+            words = line.split()
+            if not words:
+                continue
+            line_number = first_index + offset + 1
+            self.last_line = line_number
+            if self.row_total == self.frame_count:
+                raise tokens.error(f"more frame lines than 'Frames: {self.frame_count}' declares", line_number)
+            if len(words) != channel_count:
+                raise tokens.error(
+                    f"frame line has {len(words)} values, expected {channel_count} (one per channel)",
+                    line_number,
+                )
+            rows.append(words)
+            line_numbers.append(line_number)
+            self.row_total += 1
+        if rows:
+            self.blocks.append(_frame_block(tokens, self.skeleton, rows, line_numbers))
+
+
+# The bytes a block of valid frame lines can hold (joined by LF): anything else takes the slow path.
+_FAST_MOTION_BYTES = b"0123456789eE+-. \t\n"
+
+
+def _fast_block(lines: list[str], channel_count: int) -> np.ndarray | None:
+    """(rows, channel_count) the values of some lines by numpy's own text reader (blank lines
+    skipped), or None where anything may be wrong: a character no number has, a line of
+    another length, a word that is not one number (the slow path then says which).
+
+    Within these characters numpy's reader takes exactly the words _NUMBER takes (each word
+    whole, as Python's float does); the range check is the slow path's own.
+    """
+    text = "\n".join(lines)
+    try:
+        data = text.encode("ascii")
+    except UnicodeEncodeError:
+        return None
+    if data.translate(None, _FAST_MOTION_BYTES):
+        return None
+    if not data.strip():
+        return np.empty((0, channel_count))
+    try:
+        values = np.loadtxt(lines, dtype=np.float64, comments=None, ndmin=2)
+    except ValueError:
+        return None
+    if values.shape[1] != channel_count or not (np.abs(values) <= MAX_MAGNITUDE).all():
+        return None
+    return values
 
 
 def _frame_block(tokens: _Tokens, skeleton: Skeleton, rows: list[list[str]], line_numbers: list[int]) -> np.ndarray:
