@@ -179,8 +179,8 @@ def test_a_failure_importing_b_after_a_was_imported_leaves_no_armature_of_a(scen
     original = pipeline.import_bvh
     calls = []
 
-    def import_then_fail_on_b(context, filepath, clip=None):
-        obj = original(context, filepath, clip)  # B's armature exists when the failure comes
+    def import_then_fail_on_b(context, filepath, clip=None, *rest):
+        obj = original(context, filepath, clip, *rest)  # B's armature exists when the failure comes
         calls.append(obj.name)
         if len(calls) == 2:
             raise PcaBlendError(f"{filepath}: simulated failure after Blender's importer ran")
@@ -200,11 +200,11 @@ def test_an_unexpected_error_in_blenders_importer_for_b_leaves_nothing(scene, se
     original = channels.store_skeleton
     calls = []
 
-    def fail_on_second(obj, clip):
+    def fail_on_second(obj, clip, *rest):
         calls.append(obj.name)
         if len(calls) == 2:
             raise ValueError("Matrix.invert(ed): matrix does not have an inverse")
-        original(obj, clip)
+        original(obj, clip, *rest)
 
     monkeypatch.setattr(channels, "store_skeleton", fail_on_second)
     assert_fails_and_changes_nothing(bpy_module, settings, bpy_module.ops.pca_blend.import_pair, "inverse",

@@ -1,5 +1,6 @@
 """The sidebar's operators end to end through bpy.ops, on the bundled samples."""
 
+import math
 import types
 
 import numpy as np
@@ -31,7 +32,9 @@ def test_import_pair_makes_two_armatures_and_sets_the_scene_to_the_clips(importe
     assert imported.source_a.type == 'ARMATURE' and imported.source_b.type == 'ARMATURE'
     assert imported.source_a != imported.source_b
     assert scene.render.fps / scene.render.fps_base == pytest.approx(1.0 / clip_b.frame_time)
-    assert (scene.frame_start, scene.frame_end) == (1, max(clip_a.frame_count, clip_b.frame_count))
+    # A (50 fps) is keyed at its own times on B's 60 fps: its last key, 239 * 1.2 frames on, ends the range.
+    last_a = 1 + (clip_a.frame_count - 1) * clip_a.frame_time / clip_b.frame_time
+    assert (scene.frame_start, scene.frame_end) == (1, math.ceil(last_a - 1e-6))
 
 
 def test_analyze_keeps_the_eigenvalues_and_picks_n_from_the_sigma_target(imported, bpy_module):
