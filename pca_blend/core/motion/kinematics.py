@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import weakref
+import zlib
+from collections import OrderedDict
 from collections.abc import Iterable
 
 import numpy as np
@@ -47,6 +50,9 @@ def joint_transforms(clip: Clip, joints: Iterable[int | None] | None = None) -> 
     has them, replace the matching OFFSET component (BVH semantics: the root's channels are
     its position; CMU 142_* files repeat the OFFSET in every joint's position channels).
     Rotation channels compose in file order (R = R_c0 @ R_c1 @ R_c2, column vectors).
+
+    Each joint of a clip is computed once (`_memo`): alignment, clean-up and figures ask for
+    the same clips' feet, legs and root many times in one blend.
     """
     skeleton = clip.skeleton
     frame_count = clip.frame_count
@@ -61,21 +67,66 @@ def joint_transforms(clip: Clip, joints: Iterable[int | None] | None = None) -> 
     fill = 0.0 if joints is None else np.nan
     positions = np.full((frame_count, len(skeleton.joints), 3), fill)
     orientations = np.full((frame_count, len(skeleton.joints), 3, 3), fill)
+    known = _memo.joints_of(clip)
     # Joints come in file (depth-first) order, so a parent is always done before its children.
     for index in needed:
-        joint = skeleton.joints[index]
-        translation = np.broadcast_to(np.asarray(joint.offset, dtype=float), (frame_count, 3)).copy()
-        for column, channel in zip(clip.skeleton.channel_columns(index), joint.channels):
-            if channel in POSITION_CHANNELS:
-                translation[:, POSITION_CHANNELS.index(channel)] = clip.motion[:, column]
-        local = local_rotations(clip, index)
-        if joint.parent < 0:
-            positions[:, index] = translation
-            orientations[:, index] = local
-        else:
-            parent_orientation = orientations[:, joint.parent]
-            positions[:, index] = positions[:, joint.parent] + np.einsum(
-                "fij,fj->fi", parent_orientation, translation
-            )
-            orientations[:, index] = parent_orientation @ local
+        if index not in known:
+            known[index] = _joint_transform(clip, index, known.get(skeleton.joints[index].parent))
+            _memo.added(clip, known[index])
+        positions[:, index], orientations[:, index] = known[index]
     return positions, orientations
+
+
+def _joint_transform(clip: Clip, index: int, parent: tuple[np.ndarray, np.ndarray] | None
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """(F, 3) global position and (F, 3, 3) orientation of one joint from its parent's."""
+    joint = clip.skeleton.joints[index]
+    translation = np.broadcast_to(np.asarray(joint.offset, dtype=float), (clip.frame_count, 3)).copy()
+    for column, channel in zip(clip.skeleton.channel_columns(index), joint.channels):
+        if channel in POSITION_CHANNELS:
+            translation[:, POSITION_CHANNELS.index(channel)] = clip.motion[:, column]
+    local = local_rotations(clip, index)
+    if parent is None:
+        return translation, local
+    parent_position, parent_orientation = parent
+    return parent_position + np.einsum("fij,fj->fi", parent_orientation, translation), parent_orientation @ local
+
+
+class _Memo:
+    """The joints already computed of the last few clips, by clip identity (the motion array
+    and skeleton themselves, and a checksum of the motion, so that a clip whose values were
+    changed in place is computed again); at most MEMO_BYTES are kept, the oldest clips go first."""
+
+    def __init__(self, limit: int) -> None:
+        self.limit = limit
+        self.entries: OrderedDict[tuple[int, int], tuple] = OrderedDict()  # key -> (motion ref, skeleton, crc, joints, bytes)
+
+    def joints_of(self, clip: Clip) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+        motion = np.ascontiguousarray(clip.motion)
+        key = (id(clip.motion), id(clip.skeleton))
+        checksum = zlib.crc32(motion.view(np.uint8).reshape(-1)) if motion.size else 0
+        entry = self.entries.get(key)
+        if entry is not None and entry[0]() is clip.motion and entry[1] is clip.skeleton and entry[2] == checksum:
+            self.entries.move_to_end(key)
+            return entry[3]
+        try:
+            reference = weakref.ref(clip.motion)
+        except TypeError:  # not an array that takes weak references: not kept
+            return {}
+        joints: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self.entries[key] = [reference, clip.skeleton, checksum, joints, 0]
+        return joints
+
+    def added(self, clip: Clip, transform: tuple[np.ndarray, np.ndarray]) -> None:
+        entry = self.entries.get((id(clip.motion), id(clip.skeleton)))
+        if entry is None:
+            return
+        entry[4] += sum(array.nbytes for array in transform)
+        while len(self.entries) > 1 and sum(e[4] for e in self.entries.values()) > self.limit:
+            self.entries.popitem(last=False)
+        if entry[4] > self.limit:  # one clip larger than the whole memo: not kept
+            self.entries.pop((id(clip.motion), id(clip.skeleton)), None)
+
+
+MEMO_BYTES = 96 << 20
+_memo = _Memo(MEMO_BYTES)
