@@ -24,7 +24,8 @@ import numpy as np
 from ..core.errors import PcaBlendError
 from ..core.motion.clip import Clip, Skeleton
 from ..core.rotations.continuity import make_continuous
-from ..core.rotations.euler import blender_values, euler_from_blender, euler_to_matrix, matrix_to_euler, unwrap
+from ..core.rotations.euler import (blender_values, euler_from_blender, euler_to_matrix, matrix_to_euler, twin_triples,
+                                    unwrap, wrap)
 from ..core.rotations.so3 import (axis_angles_to_rotations, continuous_quaternions, quaternions_to_rotations,
                                   rotations_to_axis_angles, to_quaternions)
 from . import compat
@@ -59,16 +60,25 @@ def bone_rotations(mode: str, values: np.ndarray) -> np.ndarray:
     return euler_from_blender(values, mode)
 
 
-def bone_values(mode: str, rotations: np.ndarray) -> np.ndarray:
+def bone_values(mode: str, rotations: np.ndarray, *, start_near_zero: bool = False) -> np.ndarray:
     """(F, ..., n) a pose bone's values in its rotation mode for (F, ..., 3, 3) rotations,
     continuous along time: quaternions sign-continuous, axis-angle with a continuous axis,
-    Euler angles on the triple and 2π branches nearest the frame before."""
+    Euler angles on the triple and 2π branches nearest the frame before.
+
+    Euler angles start on the principal triple (middle angle within ±90°), or, with
+    `start_near_zero`, on whichever of the two triples has the smaller sum of absolute
+    angles, as Blender's importer starts (``to_euler(mode, (0, 0, 0))``)."""
     if mode == "QUATERNION":
         return continuous_quaternions(to_quaternions(rotations))
     if mode == "AXIS_ANGLE":
         return rotations_to_axis_angles(rotations)
     order = mode[::-1]  # Blender names the order of application, the file the reverse
-    return blender_values(make_continuous(matrix_to_euler(rotations, order), order), mode)
+    angles = matrix_to_euler(rotations, order)
+    if start_near_zero and len(angles):
+        twins = wrap(twin_triples(angles))
+        takes_twin = np.abs(twins[0]).sum(axis=-1) < np.abs(angles[0]).sum(axis=-1)
+        angles = np.where(takes_twin[..., None], twins, angles)
+    return blender_values(make_continuous(angles, order), mode)
 
 
 @dataclass(frozen=True)
@@ -183,7 +193,8 @@ def read_clip(obj: bpy.types.Object, name: str | None = None) -> Clip:
 CurveValues = tuple[str, int, str, np.ndarray]
 
 
-def _joint_curves(obj: bpy.types.Object, clip: Clip, joints: Iterable[int]) -> list[CurveValues]:
+def _joint_curves(obj: bpy.types.Object, clip: Clip, joints: Iterable[int], *,
+                  start_near_zero: bool = False) -> list[CurveValues]:
     """Every F-curve that keys the clip on `joints`, each bone in its own rotation mode.
 
     R_pose = M0⁻¹ · R_file · M0; locations M0⁻¹ · (p - offset). Joints sharing a file order
@@ -205,7 +216,8 @@ def _joint_curves(obj: bpy.types.Object, clip: Clip, joints: Iterable[int]) -> l
         columns = np.array([skeleton.joint_rotation_columns(i) for i in indices])  # (G, 3)
         file_rotations = euler_to_matrix(clip.motion[:, columns], order)  # (F, G, 3, 3)
         group_rests = np.array([rest_of[i] for i in indices])
-        values = bone_values(mode, np.swapaxes(group_rests, -1, -2) @ file_rotations @ group_rests)
+        values = bone_values(mode, np.swapaxes(group_rests, -1, -2) @ file_rotations @ group_rests,
+                             start_near_zero=start_near_zero)
         prop = rotation_property(mode)[0]
         for position, index in enumerate(indices):
             name = skeleton.joints[index].name
@@ -252,7 +264,8 @@ def fill_imported_action(obj: bpy.types.Object, clip: Clip, frames: np.ndarray) 
     """
     frames = np.asarray(frames, dtype=float)
     values = {(path, axis): curve_values
-              for path, axis, _, curve_values in _joint_curves(obj, clip, range(len(clip.skeleton.joints)))}
+              for path, axis, _, curve_values in _joint_curves(obj, clip, range(len(clip.skeleton.joints)),
+                                                               start_near_zero=True)}
     imported = compat.fcurves_of(obj)
     if {(curve.data_path, curve.array_index) for curve in imported} != values.keys():
         raise PcaBlendError(f"armature '{obj.name}': Blender's BVH importer keyed other channels than "
