@@ -26,8 +26,9 @@ OWN_ERROR = 1e-6
 # Blender's importer decomposes each key in single precision (mathutils): near gimbal lock
 # that alone moves its keys by up to 1.2e-3 rad (a CMU 131_02 thumb keyed at 89.99°). Where
 # the two differ by more than KEY_TOLERANCE, pca_blend's key must be the nearer to the file's
-# rotation, and such keys must stay rare (this share of them at most).
-RARE = 0.01
+# rotation, and such keys must stay rare (this share of them at most: 131_02 has 0.8% on 5.3,
+# 1.2% on 4.2, whose importer loses more there).
+RARE = 0.02
 
 
 def _files():
