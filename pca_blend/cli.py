@@ -305,9 +305,11 @@ def run(args, progress=None) -> dict:
         sys.stderr.write(f"pca_blend: warning: {note}\n")
     done("clean-up")
 
-    stage("figures", 0.55)
-    figures = blend_figures(result)
-    done("figures")
+    figures = None  # what the blend's figures say is written only to the report
+    if args.report:
+        stage("figures", 0.55)
+        figures = blend_figures(result)
+        done("figures")
 
     stage("bake", 0.6)
     base_obj = base_source.obj

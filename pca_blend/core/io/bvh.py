@@ -74,10 +74,10 @@ def read_bvh(path: str | os.PathLike) -> Clip:
 def parse_bvh(text: str, source: str = "<text>", name: str = "clip") -> Clip:
     """Parse the text of a BVH file; ``source`` starts every error message."""
     lines = text.lstrip("\ufeff").replace("\r\n", "\n").replace("\r", "\n").split("\n")
-    return _parse(iter(lines), source, name)
+    return _parse(iter([lines]), source, name)
 
 
-def _parse(lines: Iterator[str], source: str, name: str) -> Clip:
+def _parse(lines: Iterator[list[str]], source: str, name: str) -> Clip:
     tokens = _Tokens(lines, source)
     skeleton = _parse_hierarchy(tokens)
     frame_count, frame_time = _parse_motion_header(tokens)
@@ -181,9 +181,9 @@ def _decoded_chunks(handle: BinaryIO, path: str) -> Iterator[str]:
         yield text
 
 
-def _lines(chunks: Iterator[str], source: str) -> Iterator[str]:
+def _lines(chunks: Iterator[str], source: str) -> Iterator[list[str]]:
     """The lines of chunked text (CRLF, CR and mixed line ends all end a line), without
-    their line ends; a line longer than MAX_LINE_CHARACTERS is refused."""
+    their line ends, a list of them per chunk; a line longer than MAX_LINE_CHARACTERS is refused."""
     pending = ""
     line_number = 1
     at_start = True
@@ -200,14 +200,13 @@ def _lines(chunks: Iterator[str], source: str) -> Iterator[str]:
             text = text.replace("\r\n", "\n").replace("\r", "\n")
         parts = text.split("\n")
         pending = parts.pop() + ("\r" if held else "")
-        for line in parts:
-            yield line
-            line_number += 1
+        yield parts
+        line_number += len(parts)
         if len(pending) > MAX_LINE_CHARACTERS:
             raise PcaBlendError(f"{source}:{line_number}: the line is longer than {MAX_LINE_CHARACTERS:,} "
                                 "characters: not a BVH file")
     pending = pending.replace("\r", "\n")
-    yield from pending.split("\n")
+    yield pending.split("\n")
 
 
 class _Tokens:
@@ -215,8 +214,10 @@ class _Tokens:
     arrive) so that the motion block is left as lines for the fast frame parser; knows the
     line of the current word."""
 
-    def __init__(self, lines: Iterator[str], source: str) -> None:
-        self.lines = lines
+    def __init__(self, lines: Iterator[list[str]], source: str) -> None:
+        self.chunks = lines  # lists of lines
+        self.lines: list[str] = []  # the current list ...
+        self.next_line = 0  # ... and the position in it of the first line not split yet
         self.source = source
         self.next_row = 0  # index of the first line not split into words yet
         self.words: list[str] = []
@@ -225,9 +226,14 @@ class _Tokens:
 
     def peek(self) -> str | None:
         while self.position >= len(self.words):
-            line = next(self.lines, None)
-            if line is None:
-                return None
+            while self.next_line >= len(self.lines):
+                self.lines = next(self.chunks, None)
+                self.next_line = 0
+                if self.lines is None:
+                    self.lines = []
+                    return None
+            line = self.lines[self.next_line]
+            self.next_line += 1
             self.words = line.split()
             self.position = 0
             self.next_row += 1
@@ -238,11 +244,17 @@ class _Tokens:
         """The next word if it is on the current line (not consumed), else None."""
         return self.words[self.position] if self.position < len(self.words) else None
 
-    def remaining_lines(self) -> Iterator[tuple[int, str]]:
-        """(0-based index, text) of each line not split into words yet (consumed)."""
-        for line in self.lines:
-            self.next_row += 1
-            yield self.next_row - 1, line
+    def remaining_lines(self) -> Iterator[tuple[int, list[str]]]:
+        """(0-based index of the first, texts) of the lines not split into words yet, some at
+        a time (consumed)."""
+        rest, self.lines = self.lines[self.next_line:], []
+        while True:
+            if rest:
+                self.next_row += len(rest)
+                yield self.next_row - len(rest), rest
+            rest = next(self.chunks, None)
+            if rest is None:
+                return
 
     def next(self) -> str | None:
         word = self.peek()
@@ -460,11 +472,11 @@ def _parse_frames(tokens: _Tokens, skeleton: Skeleton, frame_count: int) -> np.n
     block_lines = max(1, _BLOCK_VALUES // max(channel_count, 1))
     lines: list[str] = []
     first_index = 0
-    for row_index, line in tokens.remaining_lines():
+    for row_index, some in tokens.remaining_lines():
         if not lines:
             first_index = row_index
-        lines.append(line)
-        if len(lines) == block_lines:
+        lines.extend(some)
+        if len(lines) >= block_lines:
             frames.add(lines, first_index)
             lines = []
     if lines:
