@@ -444,3 +444,17 @@ def test_parse_errors_start_with_the_source():
     with pytest.raises(PcaBlendError) as caught:
         parse_bvh(SMALL.replace("OFFSET 0 5.5", "OFSET 0 5.5"), source="walk.bvh")
     assert str(caught.value) == "walk.bvh:8: expected 'OFFSET', found 'OFSET'"
+
+
+@pytest.mark.parametrize("path", [pytest.param(p, id=p.name) for p in sample_files() + mocap_files()])
+def test_numpys_reader_and_the_word_by_word_path_read_the_same_values(path):
+    """Frame lines of only digits, signs, points, e, spaces and tabs go through numpy's reader;
+    a form feed between the values (whitespace to Python, not to that check) sends every block
+    word by word instead: the values must be the same to the bit."""
+    text = path.read_text(encoding="utf-8")
+    header, frames = text.split("Frame Time:", 1)
+    frame_time_line, frame_lines = frames.split("\n", 1)
+    slow_text = header + "Frame Time:" + frame_time_line + "\n" + frame_lines.replace(" ", " \f")
+    fast, slow = parse_bvh(text), parse_bvh(slow_text)
+    assert fast.motion.shape == slow.motion.shape == (fast.frame_count, fast.skeleton.channel_count)
+    np.testing.assert_array_equal(fast.motion, slow.motion)
