@@ -92,7 +92,9 @@ def test_the_armature_and_action_are_the_importers(empty_blender, path):
     assert [p.rotation_mode for p in ours.pose.bones] == [p.rotation_mode for p in importer.pose.bones]
     np.testing.assert_array_equal(np.array(ours.matrix_world), np.array(importer.matrix_world))
     if hasattr(importer.animation_data, "action_slot"):
-        assert ours.animation_data.action_slot.name_display == importer.animation_data.action_slot.name_display
+        # 4.5's importer names the slot after the object, which is "walk_a.001" for the second import
+        slot_names = (ours.animation_data.action_slot.name_display, importer.animation_data.action_slot.name_display)
+        assert slot_names[0].split(".")[0] == slot_names[1].split(".")[0]
 
 
 @pytest.mark.parametrize("path", _files())
