@@ -74,10 +74,10 @@ def read_bvh(path: str | os.PathLike) -> Clip:
 def parse_bvh(text: str, source: str = "<text>", name: str = "clip") -> Clip:
     """Parse the text of a BVH file; ``source`` starts every error message."""
     lines = text.lstrip("\ufeff").replace("\r\n", "\n").replace("\r", "\n").split("\n")
-    return _parse(iter(lines), source, name)
+    return _parse(iter([lines]), source, name)
 
 
-def _parse(lines: Iterator[str], source: str, name: str) -> Clip:
+def _parse(lines: Iterator[list[str]], source: str, name: str) -> Clip:
     tokens = _Tokens(lines, source)
     skeleton = _parse_hierarchy(tokens)
     frame_count, frame_time = _parse_motion_header(tokens)
@@ -181,9 +181,9 @@ def _decoded_chunks(handle: BinaryIO, path: str) -> Iterator[str]:
         yield text
 
 
-def _lines(chunks: Iterator[str], source: str) -> Iterator[str]:
+def _lines(chunks: Iterator[str], source: str) -> Iterator[list[str]]:
     """The lines of chunked text (CRLF, CR and mixed line ends all end a line), without
-    their line ends; a line longer than MAX_LINE_CHARACTERS is refused."""
+    their line ends, a list of them per chunk; a line longer than MAX_LINE_CHARACTERS is refused."""
     pending = ""
     line_number = 1
     at_start = True
@@ -196,16 +196,17 @@ def _lines(chunks: Iterator[str], source: str) -> Iterator[str]:
         held = text.endswith("\r")
         if held:
             text = text[:-1]
-        parts = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
+        if "\r" in text:
+            text = text.replace("\r\n", "\n").replace("\r", "\n")
+        parts = text.split("\n")
         pending = parts.pop() + ("\r" if held else "")
-        for line in parts:
-            yield line
-            line_number += 1
+        yield parts
+        line_number += len(parts)
         if len(pending) > MAX_LINE_CHARACTERS:
             raise PcaBlendError(f"{source}:{line_number}: the line is longer than {MAX_LINE_CHARACTERS:,} "
                                 "characters: not a BVH file")
     pending = pending.replace("\r", "\n")
-    yield from pending.split("\n")
+    yield pending.split("\n")
 
 
 class _Tokens:
@@ -213,8 +214,10 @@ class _Tokens:
     arrive) so that the motion block is left as lines for the fast frame parser; knows the
     line of the current word."""
 
-    def __init__(self, lines: Iterator[str], source: str) -> None:
-        self.lines = lines
+    def __init__(self, lines: Iterator[list[str]], source: str) -> None:
+        self.chunks = lines  # lists of lines
+        self.lines: list[str] = []  # the current list ...
+        self.next_line = 0  # ... and the position in it of the first line not split yet
         self.source = source
         self.next_row = 0  # index of the first line not split into words yet
         self.words: list[str] = []
@@ -223,9 +226,14 @@ class _Tokens:
 
     def peek(self) -> str | None:
         while self.position >= len(self.words):
-            line = next(self.lines, None)
-            if line is None:
-                return None
+            while self.next_line >= len(self.lines):
+                self.lines = next(self.chunks, None)
+                self.next_line = 0
+                if self.lines is None:
+                    self.lines = []
+                    return None
+            line = self.lines[self.next_line]
+            self.next_line += 1
             self.words = line.split()
             self.position = 0
             self.next_row += 1
@@ -236,11 +244,17 @@ class _Tokens:
         """The next word if it is on the current line (not consumed), else None."""
         return self.words[self.position] if self.position < len(self.words) else None
 
-    def remaining_lines(self) -> Iterator[tuple[int, str]]:
-        """(0-based index, text) of each line not split into words yet (consumed)."""
-        for line in self.lines:
-            self.next_row += 1
-            yield self.next_row - 1, line
+    def remaining_lines(self) -> Iterator[tuple[int, list[str]]]:
+        """(0-based index of the first, texts) of the lines not split into words yet, some at
+        a time (consumed)."""
+        rest, self.lines = self.lines[self.next_line:], []
+        while True:
+            if rest:
+                self.next_row += len(rest)
+                yield self.next_row - len(rest), rest
+            rest = next(self.chunks, None)
+            if rest is None:
+                return
 
     def next(self) -> str | None:
         word = self.peek()
@@ -454,41 +468,107 @@ def _parse_frames(tokens: _Tokens, skeleton: Skeleton, frame_count: int) -> np.n
     of the motion never has to be held whole, and a bad line stops the reading there.
     """
     channel_count = skeleton.channel_count
-    rows: list[list[str]] = []
-    line_numbers: list[int] = []
-    blocks: list[np.ndarray] = []
-    row_total = 0
-    last_line = tokens.next_row  # last line holding anything, for the truncation message
-    block_rows = max(1, _BLOCK_VALUES // max(channel_count, 1))
-    for row_index, line in tokens.remaining_lines():
-        words = line.split()
-        if not words:
-            continue
-        line_number = row_index + 1
-        last_line = line_number
-        if row_total == frame_count:
-            raise tokens.error(
-                f"more frame lines than 'Frames: {frame_count}' declares", line_number
-            )
-        if len(words) != channel_count:
-            raise tokens.error(
-                f"frame line has {len(words)} values, expected {channel_count} (one per channel)",
-                line_number,
-            )
-        rows.append(words)
-        line_numbers.append(line_number)
-        row_total += 1
-        if len(rows) == block_rows:
-            blocks.append(_frame_block(tokens, skeleton, rows, line_numbers))
-            rows, line_numbers = [], []
-    if row_total < frame_count:
-        raise tokens.error(f"truncated: expected {frame_count} frames, found {row_total}", last_line)
-    if rows or not blocks:
-        blocks.append(_frame_block(tokens, skeleton, rows, line_numbers))
-    motion = blocks[0] if len(blocks) == 1 else np.concatenate(blocks)
-    rotation_columns = skeleton.rotation_columns()
-    motion[:, rotation_columns] = np.deg2rad(motion[:, rotation_columns])
+    frames = _Frames(tokens, skeleton, frame_count)
+    block_lines = max(1, _BLOCK_VALUES // max(channel_count, 1))
+    lines: list[str] = []
+    first_index = 0
+    for row_index, some in tokens.remaining_lines():
+        if not lines:
+            first_index = row_index
+        lines.extend(some)
+        if len(lines) >= block_lines:
+            frames.add(lines, first_index)
+            lines = []
+    if lines:
+        frames.add(lines, first_index)
+    if frames.row_total < frame_count:
+        raise tokens.error(f"truncated: expected {frame_count} frames, found {frames.row_total}", frames.last_line)
+    if not frames.blocks:
+        frames.blocks.append(np.empty((0, channel_count)))
+    motion = frames.blocks[0] if len(frames.blocks) == 1 else np.concatenate(frames.blocks)
+    # Degrees to radians in place, as np.deg2rad does it (x · π/180); positions times 1.
+    scale = np.ones(channel_count)
+    scale[skeleton.rotation_columns()] = math.pi / 180.0
+    np.multiply(motion, scale, out=motion)
     return motion
+
+
+class _Frames:
+    """The frame lines read so far, as blocks of values; knows the frame count reached and the
+    last line holding anything (for the truncation message)."""
+
+    def __init__(self, tokens: _Tokens, skeleton: Skeleton, frame_count: int) -> None:
+        self.tokens = tokens
+        self.skeleton = skeleton
+        self.frame_count = frame_count
+        self.blocks: list[np.ndarray] = []
+        self.row_total = 0
+        self.last_line = tokens.next_row
+
+    def add(self, lines: list[str], first_index: int) -> None:
+        """Convert consecutive lines, the first of them at 0-based index `first_index`."""
+        block = _fast_block(lines, self.skeleton.channel_count)
+        if block is not None and self.row_total + block.shape[0] <= self.frame_count:
+            if block.shape[0]:
+                self.row_total += block.shape[0]
+                self.last_line = first_index + next(i for i in range(len(lines) - 1, -1, -1) if lines[i].strip()) + 1
+                self.blocks.append(block)
+            return
+        self._add_checked(lines, first_index)
+
+    def _add_checked(self, lines: list[str], first_index: int) -> None:
+        """The slow path, word by word, which names the first bad line or value."""
+        tokens, channel_count = self.tokens, self.skeleton.channel_count
+        rows: list[list[str]] = []
+        line_numbers: list[int] = []
+        for offset, line in enumerate(lines):
+            words = line.split()
+            if not words:
+                continue
+            line_number = first_index + offset + 1
+            self.last_line = line_number
+            if self.row_total == self.frame_count:
+                raise tokens.error(f"more frame lines than 'Frames: {self.frame_count}' declares", line_number)
+            if len(words) != channel_count:
+                raise tokens.error(
+                    f"frame line has {len(words)} values, expected {channel_count} (one per channel)",
+                    line_number,
+                )
+            rows.append(words)
+            line_numbers.append(line_number)
+            self.row_total += 1
+        if rows:
+            self.blocks.append(_frame_block(tokens, self.skeleton, rows, line_numbers))
+
+
+# The bytes a block of valid frame lines can hold (joined by LF): anything else takes the slow path.
+_FAST_MOTION_BYTES = b"0123456789eE+-. \t\n"
+
+
+def _fast_block(lines: list[str], channel_count: int) -> np.ndarray | None:
+    """(rows, channel_count) the values of some lines by numpy's own text reader (blank lines
+    skipped), or None where anything may be wrong: a character no number has, a line of
+    another length, a word that is not one number (the slow path then says which).
+
+    Within these characters numpy's reader takes exactly the words _NUMBER takes (each word
+    whole, as Python's float does); the range check is the slow path's own.
+    """
+    text = "\n".join(lines)
+    try:
+        data = text.encode("ascii")
+    except UnicodeEncodeError:
+        return None
+    if data.translate(None, _FAST_MOTION_BYTES):
+        return None
+    if not data.strip():
+        return np.empty((0, channel_count))
+    try:
+        values = np.loadtxt(lines, dtype=np.float64, comments=None, ndmin=2)
+    except ValueError:
+        return None
+    if values.shape[1] != channel_count or not (np.abs(values) <= MAX_MAGNITUDE).all():
+        return None
+    return values
 
 
 def _frame_block(tokens: _Tokens, skeleton: Skeleton, rows: list[list[str]], line_numbers: list[int]) -> np.ndarray:
