@@ -447,3 +447,65 @@ def test_an_analysis_cannot_be_changed():
         analysis.mean = np.zeros(CHANNELS)
     with pytest.raises(ValueError):
         analysis.eigenvectors[0, 0] = 1.0
+
+
+# --- the one-pass analysis at scale ---------------------------------------------------------
+
+
+def reference_pca(a: np.ndarray, b: np.ndarray):
+    """The analysis as 0.1 computed it: X stacked and centred whole, then its covariance."""
+    stacked = np.vstack([a, b])
+    mean = stacked.mean(axis=0)
+    constant = np.all(stacked == stacked[0], axis=0)
+    mean[constant] = stacked[0, constant]
+    centered = stacked - mean
+    values, vectors = np.linalg.eigh(centered.T @ centered / (len(stacked) - 1))
+    return mean, values[::-1], vectors[:, ::-1]
+
+
+@pytest.mark.parametrize("block_rows", [1, 7, 64, 4096])
+@pytest.mark.parametrize("constant", [(), CONSTANT_COLUMNS])
+def test_the_block_by_block_analysis_equals_the_stacked_one_to_rounding(monkeypatch, block_rows, constant):
+    from pca_blend.core.method import analysis as module
+
+    monkeypatch.setattr(module, "_BLOCK_ROWS", block_rows)
+    a, b = correlated_clips(300, 257, constant, seed=3)
+    a, b = a + 2.0, b + 2.0  # far from 0: a sum of squares less the mean's would lose digits here
+    mean, values, vectors = reference_pca(a, b)
+    analysis = fit_pca(a, b)
+    assert np.allclose(analysis.mean, mean, rtol=0, atol=1e-14)
+    assert np.array_equal(analysis.mean[list(constant)], mean[list(constant)])
+    assert np.allclose(analysis.eigenvalues, np.where(values < 1e-12 * values[0], 0.0, values), rtol=1e-10, atol=1e-15)
+    distinct = np.flatnonzero(values > 1e-9)  # the constant channels' zero eigenvalues share a space
+    for column in distinct:
+        assert abs(abs(analysis.eigenvectors[:, column] @ vectors[:, column]) - 1.0) < 1e-9
+    for n in (0, 1, 4, CHANNELS):
+        reference_top = (b - mean) @ vectors[:, :n] @ vectors[:, :n].T
+        assert np.allclose(analysis.top_centered(b, n), reference_top, rtol=0, atol=1e-10)
+    # A constant channel has no variance, and every n rebuilds it.
+    for n in range(CHANNELS + 1):
+        assert np.allclose(analysis.top(a, n)[:, list(constant)], a[:, list(constant)], rtol=0, atol=1e-12)
+
+
+def test_a_non_finite_value_is_named_by_its_frame_past_the_first_block(monkeypatch):
+    from pca_blend.core.method import analysis as module
+
+    monkeypatch.setattr(module, "_BLOCK_ROWS", 16)
+    a, b = correlated_clips(80, 70, (), seed=2)
+    b[37, 4] = np.nan
+    with pytest.raises(PcaBlendError, match=r"clip B has a non-finite value \(nan\) at frame 37, rotation channel 4"):
+        fit_pca(a, b)
+
+
+def test_the_analysis_never_copies_the_clips_whole():
+    import tracemalloc
+
+    rng = np.random.default_rng(4)
+    a, b = rng.normal(size=(100_000, 30)), rng.normal(size=(100_000, 30))  # 48 MB of input
+    tracemalloc.start()
+    try:
+        fit_pca(a, b)
+        _, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert peak < 0.25 * (a.nbytes + b.nbytes), f"{peak / 1e6:.1f} MB"

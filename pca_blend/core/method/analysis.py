@@ -316,6 +316,9 @@ def fit_pca(a: np.ndarray, b: np.ndarray) -> Analysis:
 
     ``a`` is (F_A, K), ``b`` is (F_B, K), radians; F_A and F_B may differ. The covariance of
     X - mu divides by N - 1 (N = F_A + F_B); sigma does not depend on that choice.
+
+    One pass over the rows, a block at a time (`_Moments`): X is never stacked or centred
+    whole, so a million frames need no more memory than the clips themselves.
     """
     a = _as_motion(a, "A")
     b = _as_motion(b, "B")
@@ -326,44 +329,22 @@ def fit_pca(a: np.ndarray, b: np.ndarray) -> Analysis:
         )
     if a.shape[1] == 0:
         raise PcaBlendError("no rotation channels to analyse")
-    for label, array in (("A", a), ("B", b)):
-        bad = np.argwhere(~np.isfinite(array))
-        if bad.size:
-            frame, channel = (int(i) for i in bad[0])
-            raise PcaBlendError(
-                f"clip {label} has a non-finite value ({array[frame, channel]}) at frame "
-                f"{frame}, rotation channel {channel} (both counted from 0)"
-            )
-    stacked = np.vstack([a, b])  # step 2: X = [A; B]
-    frame_total = stacked.shape[0]
-    if frame_total < 2:
-        raise PcaBlendError(f"the analysis needs at least 2 frames in total, got {frame_total}")
-
-    mean = stacked.mean(axis=0)  # step 3: mu, one mean pose for both clips
-    # A constant channel's mean can miss its value by rounding; take the value itself so the
-    # channel is exactly 0 after centring and every rebuilt clip keeps it exactly.
-    constant = np.all(stacked == stacked[0], axis=0)
-    mean[constant] = stacked[0, constant]
-    centered = stacked - mean
-    channel_count = stacked.shape[1]
+    frame_total = a.shape[0] + b.shape[0]
+    channel_count = a.shape[1]
     if frame_total < channel_count:
         # Fewer frames than channels (a big rig): X - mu has rank below N, and the N x N Gram
         # matrix (X - mu)(X - mu)^T shares its non-zero eigenvalues with the covariance, at a
-        # cost of N^2 K instead of K^3. An eigenvector u of it gives (X - mu)^T u / sqrt(value)
-        # of the covariance; the remaining eigenvalues are 0 and their eigenvectors any
-        # orthonormal completion, which the analysis keeps implicit.
-        values, vectors = np.linalg.eigh(centered @ centered.T)  # ascending
-        values, vectors = values[::-1], vectors[:, ::-1]
-        kept = values > ZERO_EIGENVALUE_RATIO * max(values[0], 0.0)
-        eigenvalues = np.zeros(channel_count)
-        eigenvalues[: int(kept.sum())] = values[kept] / (frame_total - 1)
-        # from_leading makes them orthonormal to rounding again, in order (the directions of
-        # small eigenvalues lose digits here).
-        directions = centered.T @ (vectors[:, kept] / np.sqrt(values[kept]))
-        return Analysis.from_leading(mean, eigenvalues, directions)
+        # cost of N^2 K instead of K^3. X is smaller than a K x K matrix here.
+        return _fit_through_gram(a, b)
 
-    covariance = centered.T @ centered / (frame_total - 1)
-    eigenvalues, eigenvectors = np.linalg.eigh(covariance)  # ascending
+    moments = _Moments(channel_count)
+    for label, array in (("A", a), ("B", b)):  # step 2: X = [A; B], block by block
+        for start in range(0, array.shape[0], _BLOCK_ROWS):
+            moments.add(array[start:start + _BLOCK_ROWS], label, start)
+    if frame_total < 2:
+        raise PcaBlendError(f"the analysis needs at least 2 frames in total, got {frame_total}")
+    mean, scatter = moments.finish()  # step 3: mu, one mean pose for both clips
+    eigenvalues, eigenvectors = np.linalg.eigh(scatter / (frame_total - 1))  # ascending
     eigenvalues = eigenvalues[::-1].copy()
     eigenvectors = eigenvectors[:, ::-1].copy()
     largest = eigenvalues[0]
@@ -373,3 +354,90 @@ def fit_pca(a: np.ndarray, b: np.ndarray) -> Analysis:
         eigenvalues[:] = 0.0
     eigenvectors *= _signs(eigenvectors)
     return Analysis(mean=mean, eigenvalues=eigenvalues, eigenvectors=eigenvectors)
+
+
+# Rows per block of the one-pass analysis: a (block, K) centred copy stays in the cache.
+_BLOCK_ROWS = 4096
+
+
+def _check_finite(block: np.ndarray, label: str, first_frame: int) -> None:
+    if np.isfinite(block.sum()):  # one reduction; the slow search only when something is off
+        return
+    bad = np.argwhere(~np.isfinite(block))
+    if bad.size:
+        frame, channel = (int(i) for i in bad[0])
+        raise PcaBlendError(
+            f"clip {label} has a non-finite value ({block[frame, channel]}) at frame "
+            f"{first_frame + frame}, rotation channel {channel} (both counted from 0)"
+        )
+
+
+class _Moments:
+    """Mean and scatter matrix (X - mu)^T (X - mu) of rows given a block at a time.
+
+    Each block is centred on its own mean before its K x K product (so nothing cancels the
+    way sum(x x^T) - N mu mu^T would), and the blocks are joined by the parallel formula
+    S = sum S_c + sum n_c (m_c - mu)(m_c - mu)^T (Chan, Golub and LeVeque). A channel
+    constant over every row gets its value as mean, exactly, and exactly 0 scatter.
+    """
+
+    def __init__(self, channel_count: int) -> None:
+        self.scatter = np.zeros((channel_count, channel_count))
+        self.means: list[np.ndarray] = []
+        self.counts: list[int] = []
+        self.first: np.ndarray | None = None
+        self.constant = np.ones(channel_count, dtype=bool)
+
+    def add(self, block: np.ndarray, label: str, first_frame: int) -> None:
+        if not block.shape[0]:
+            return
+        _check_finite(block, label, first_frame)
+        if self.first is None:
+            self.first = block[0].copy()
+        self.constant &= np.all(block == self.first, axis=0)
+        mean = block.mean(axis=0)
+        # A channel constant in the block is centred on its value itself: exactly 0 after.
+        held = np.all(block == block[0], axis=0)
+        mean[held] = block[0, held]
+        centred = block - mean
+        self.scatter += centred.T @ centred  # numpy hands a^T a to BLAS' syrk
+        self.means.append(mean)
+        self.counts.append(block.shape[0])
+
+    def finish(self) -> tuple[np.ndarray, np.ndarray]:
+        counts = np.asarray(self.counts, dtype=float)
+        means = np.asarray(self.means)
+        mean = counts @ means / counts.sum()
+        # A constant channel's mean can miss its value by rounding; take the value itself so the
+        # channel is exactly 0 after centring and every rebuilt clip keeps it exactly.
+        mean[self.constant] = self.first[self.constant]
+        offsets = means - mean
+        offsets[:, self.constant] = 0.0
+        scatter = self.scatter + (offsets * counts[:, None]).T @ offsets
+        return mean, 0.5 * (scatter + scatter.T)
+
+
+def _fit_through_gram(a: np.ndarray, b: np.ndarray) -> Analysis:
+    """The analysis of fewer frames than channels, through the N x N Gram matrix."""
+    for label, array in (("A", a), ("B", b)):
+        _check_finite(array, label, 0)
+    stacked = np.vstack([a, b])
+    frame_total, channel_count = stacked.shape
+    if frame_total < 2:
+        raise PcaBlendError(f"the analysis needs at least 2 frames in total, got {frame_total}")
+    mean = stacked.mean(axis=0)
+    constant = np.all(stacked == stacked[0], axis=0)
+    mean[constant] = stacked[0, constant]
+    centered = stacked - mean
+    # An eigenvector u of the Gram matrix gives (X - mu)^T u / sqrt(value) of the covariance;
+    # the remaining eigenvalues are 0 and their eigenvectors any orthonormal completion,
+    # which the analysis keeps implicit.
+    values, vectors = np.linalg.eigh(centered @ centered.T)  # ascending
+    values, vectors = values[::-1], vectors[:, ::-1]
+    kept = values > ZERO_EIGENVALUE_RATIO * max(values[0], 0.0)
+    eigenvalues = np.zeros(channel_count)
+    eigenvalues[: int(kept.sum())] = values[kept] / (frame_total - 1)
+    # from_leading makes them orthonormal to rounding again, in order (the directions of
+    # small eigenvalues lose digits here).
+    directions = centered.T @ (vectors[:, kept] / np.sqrt(values[kept]))
+    return Analysis.from_leading(mean, eigenvalues, directions)
