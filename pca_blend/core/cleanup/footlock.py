@@ -168,11 +168,26 @@ def _smoothstep(x: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class _Plan:
-    """One foot's runs, their planted frames and every frame's weight towards each run."""
+    """One foot's runs, their planted frames and every frame's weight towards the runs.
+
+    A frame off the runs lies in the ease after at most one run (the one before it) and in
+    the ease before at most one (the one after it), so two (F,) pairs of run index and
+    weight hold every weight (-1 and 0 where there is none): memory grows with the frames,
+    not with runs times frames.
+    """
 
     runs: list[tuple[int, int]]
     middles: list[int]  # the frame of each run whose pose is planted
-    weights: np.ndarray  # (R, F): 1 on the run, easing to 0 either side; they sum to at most 1
+    after: np.ndarray  # (F,) the run whose ease after its end covers the frame, or -1
+    after_weight: np.ndarray  # (F,) the weight towards that run (0 without one)
+    before: np.ndarray  # (F,) the run whose ease before its start covers the frame, or -1
+    before_weight: np.ndarray  # (F,) the weight towards that run (0 without one)
+    on_run: np.ndarray  # (F,) bool: the frame lies on a run (weight 1 towards it)
+
+    @property
+    def covered(self) -> np.ndarray:
+        """(F,) bool: frames of a run or an ease (a weight above 0 towards some run)."""
+        return self.on_run | (self.after_weight > 0.0) | (self.before_weight > 0.0)
 
 
 def _plan(contact: np.ndarray, ease_frames: int) -> _Plan:
@@ -185,16 +200,33 @@ def _plan(contact: np.ndarray, ease_frames: int) -> _Plan:
     pose to the next's. With longer gaps they sum to less, and never jump at a run's edge.
     """
     runs = true_runs(contact)
-    frames = np.arange(contact.shape[0])
-    weights = np.zeros((len(runs), contact.shape[0]))
-    for r, (start, stop) in enumerate(runs):
-        before = min(ease_frames, start - runs[r - 1][1]) if r > 0 else ease_frames
-        after = min(ease_frames, runs[r + 1][0] - stop) if r + 1 < len(runs) else ease_frames
-        for distance, ease in ((start - frames, before), (frames - (stop - 1), after)):
-            side = (distance > 0) & (distance <= ease)
-            weights[r, side] = _smoothstep(1.0 - distance[side] / (ease + 1.0))
-        weights[r, start:stop] = 1.0
-    return _Plan(runs, [(start + stop - 1) // 2 for start, stop in runs], weights)
+    frame_count = contact.shape[0]
+    middles = [(start + stop - 1) // 2 for start, stop in runs]
+    on_run = np.array(contact, dtype=bool)  # the runs are the contact's runs of True
+    if not runs:
+        none, zero = np.full(frame_count, -1), np.zeros(frame_count)
+        return _Plan(runs, middles, none, zero, none, zero, on_run)
+    frames = np.arange(frame_count)
+    starts = np.array([start for start, _ in runs])
+    stops = np.array([stop for _, stop in runs])
+    gaps = starts[1:] - stops[:-1]
+    eases_before = np.minimum(ease_frames, np.concatenate([[ease_frames], gaps]))
+    eases_after = np.minimum(ease_frames, np.concatenate([gaps, [ease_frames]]))
+
+    def side(run: np.ndarray, distance: np.ndarray, eases: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Each frame's run and weight on one side, -1 and 0 past the run's ease."""
+        found = (run >= 0) & (run < len(runs))
+        ease = eases[np.clip(run, 0, len(runs) - 1)]
+        inside = found & ~on_run & (distance > 0) & (distance <= ease)
+        weight = np.zeros(frame_count)
+        weight[inside] = _smoothstep(1.0 - distance[inside] / (ease[inside] + 1.0))
+        return np.where(inside, run, -1), weight
+
+    previous = np.searchsorted(stops, frames, side="right") - 1  # the last run ending at or before
+    after, after_weight = side(previous, frames - (stops[np.maximum(previous, 0)] - 1), eases_after)
+    following = np.searchsorted(starts, frames, side="right")  # the first run starting after
+    before, before_weight = side(following, starts[np.minimum(following, len(runs) - 1)] - frames, eases_before)
+    return _Plan(runs, middles, after, after_weight, before, before_weight, on_run)
 
 
 def _sink(ankle: np.ndarray, toe: np.ndarray, floor: np.ndarray, up: np.ndarray) -> np.ndarray:
@@ -240,16 +272,20 @@ def _leg_reach(positions: np.ndarray, foot: Foot) -> float:
 
 def _eased_turns(plan: _Plan, frames: np.ndarray, at_edge) -> np.ndarray:
     """(len(frames), 3) rotation vectors on the ease frames ``frames``: each nearby run's
-    ``at_edge(edge_frame, frames_near)`` ((n, 3) or (3,)) weighted by the run's weight there,
-    the edge being the run's first frame for the frames before it and its last frame for
-    those after it."""
+    ``at_edge(edge_frames, frames_near)`` ((n, 3) for n frames) weighted by the run's weight
+    there, the edge being the run's first frame for the frames before it and its last frame
+    for those after it."""
     turns = np.zeros((len(frames), 3))
-    for r, (start, stop) in enumerate(plan.runs):
-        weight = plan.weights[r, frames]
-        for edge, side in ((start, frames < start), (stop - 1, frames >= stop)):
-            near = side & (weight > 0.0)
-            if np.any(near):
-                turns[near] += weight[near, None] * at_edge(edge, frames[near])
+    if not plan.runs:
+        return turns
+    starts = np.array([start for start, _ in plan.runs])
+    stops = np.array([stop for _, stop in plan.runs])
+    # The run before a frame first, then the one after: the order 0.1 added them in.
+    for run, weight, edges in ((plan.after[frames], plan.after_weight[frames], stops - 1),
+                               (plan.before[frames], plan.before_weight[frames], starts)):
+        near = weight > 0.0
+        if np.any(near):
+            turns[near] += weight[near, None] * at_edge(edges[run[near]], frames[near])
     return turns
 
 
@@ -269,7 +305,7 @@ def _lock_leg(clip: Clip, positions: np.ndarray, orientations: np.ndarray, foot:
     on the contact frames (``goal`` None: the foot's own on every frame); ``lowering`` (F, 3)
     is how the root's drop moves the leg."""
     frame_count = clip.frame_count
-    frames = np.flatnonzero(plan.weights.sum(axis=0) > 0.0) if plan.runs else np.zeros(0, dtype=int)
+    frames = np.flatnonzero(plan.covered) if plan.runs else np.zeros(0, dtype=int)
     locked = contact[frames]
     on, off = frames[locked], frames[~locked]
     hip_parent = _parent_orientation(clip, orientations, foot.hip, frames)
@@ -298,14 +334,14 @@ def _lock_leg(clip: Clip, positions: np.ndarray, orientations: np.ndarray, foot:
     new_hip_local, new_knee_local, ankle_goal = hip_local.copy(), knee_local.copy(), ankle_global.copy()
     new_hip_local[locked] = hip_local[locked] @ change_hip[on]
     new_knee_local[locked] = knee_local[locked] @ change_knee[on]
-    hip_turn = _eased_turns(plan, off, lambda edge, near: so3.log(change_hip[edge]))
-    knee_turn = _eased_turns(plan, off, lambda edge, near: so3.log(change_knee[edge]))
+    hip_turn = _eased_turns(plan, off, lambda edges, near: so3.log(change_hip[edges]))
+    knee_turn = _eased_turns(plan, off, lambda edges, near: so3.log(change_knee[edges]))
     new_hip_local[~locked] = hip_local[~locked] @ so3.exp(hip_turn)
     new_knee_local[~locked] = knee_local[~locked] @ so3.exp(knee_turn)
     if goal is not None:
         ankle_goal[locked] = goal[on]
         own = orientations[:, foot.ankle]
-        foot_turn = _eased_turns(plan, off, lambda edge, near: so3.log(transpose(own[near]) @ goal[edge]))
+        foot_turn = _eased_turns(plan, off, lambda edges, near: so3.log(transpose(own[near]) @ goal[edges]))
         ankle_goal[~locked] = ankle_global[~locked] @ so3.exp(foot_turn)
 
     # The ankle's local rotation that gives the foot its goal orientation under the new leg
