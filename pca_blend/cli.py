@@ -34,7 +34,7 @@ from .core.io.atomic import check_free_space, check_writable, staged_outputs
 from .core.io.inputs import check_frames
 from .core.io.messages import cut_message, json_text, quote
 from .core.io.paths import check_outputs_apart
-from .core.align.modes import ALIGN_MODES
+from .core.align.modes import ALIGN_MODES, DTW_BAND_SECONDS
 from .core.cleanup.steps import DEFAULT_CLAMP_DEG, CleanupSettings
 from .core.method.blend import DEFAULT_RECIPE, DEFAULT_SIGMA, analyze_pair, choose_n_components, finish_blend
 from .core.method.pair import DEFAULT_ALIGN, DEFAULT_BASE, check_request, prepare_pair
@@ -100,6 +100,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--frames", type=int, metavar="N", help="frame count of the analysis (default: the base's)")
     parser.add_argument("--align", choices=ALIGN_MODES, default=DEFAULT_ALIGN,
                         help=f"time alignment (default {DEFAULT_ALIGN}; see README)")
+    parser.add_argument("--dtw-band", type=float, metavar="S", default=DTW_BAND_SECONDS,
+                        help="with --align dtw, how far (seconds) the time warp may stray from the two clips' "
+                             f"timelines stretched onto each other (default {DTW_BAND_SECONDS:g})")
     parser.add_argument("--space", choices=SPACES, default=DEFAULT_SPACE,
                         help="the coordinates the PCA sees: each joint's tangent space at its mean rotation "
                              f"(tangent), or the Euler channels as the paper does (euler; default {DEFAULT_SPACE})")
@@ -149,6 +152,8 @@ def _check_request(args) -> None:
         raise PcaBlendError(f"--smooth must be a finite cut-off above 0 Hz, got {args.smooth:g}")
     if args.clamp is not None and not (args.clamp >= 0 and math.isfinite(args.clamp)):
         raise PcaBlendError(f"--clamp must be a finite 0 degrees or more, got {args.clamp:g}")
+    if not (args.dtw_band > 0 and math.isfinite(args.dtw_band)):
+        raise PcaBlendError(f"--dtw-band must be a finite number of seconds above 0, got {args.dtw_band:g}")
     parse_recipe(args.recipe)
     check_request(args.base, args.align, args.space, args.frames)
     if args.feet is not None and not all(name.strip() for name in args.feet.split(",")):
@@ -289,7 +294,7 @@ def run(args, progress=None) -> dict:
     feet = None if args.feet is None else tuple(name.strip() for name in args.feet.split(","))
     pair = prepare_pair(clip_a, clip_b, base=args.base, frame_count=args.frames, align=args.align,
                         align_facing=args.align_facing, space=args.space, up=args.up, feet=feet,
-                        still_a=read.still_a, still_b=read.still_b)
+                        still_a=read.still_a, still_b=read.still_b, dtw_band=args.dtw_band)
     analysis = analyze_pair(pair)
     n = choose_n_components(analysis, args.n_components, args.sigma)
     done("analyze")

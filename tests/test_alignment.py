@@ -126,7 +126,45 @@ def test_dtw_falls_back_with_a_warning_when_one_clip_is_more_than_twice_as_long(
     pair = prepare_pair(short, b.with_motion(np.concatenate([b.motion, b.motion[1:]]), source="long.bvh"),
                         align="dtw")
     assert pair.pairing.mode == "resample" and pair.pairing.details["requested"] == "dtw"
-    assert len(pair.pairing.warnings) == 1 and "slope" in pair.pairing.warnings[0]
+    assert len(pair.pairing.warnings) == 1
+
+
+def test_the_dtw_fallback_names_what_the_user_can_do(walks):
+    # Changed deliberately: the message once asked to raise a slope bound no option exposes.
+    a, b = walks
+    short = a.with_motion(a.motion[:100], source="short.bvh")  # 1.98 s against B's 7.97 s
+    long = b.with_motion(np.concatenate([b.motion, b.motion[1:]]), source="long.bvh")
+    warning = prepare_pair(short, long, align="dtw").pairing.warnings[0]
+    assert "slope" not in warning
+    assert "B lasts 7.97 s and A 1.98 s" in warning
+    assert "trim B to under 3.96 s (or choose --align cycle)" in warning
+
+
+def test_a_dtw_band_too_narrow_for_any_path_falls_back_naming_the_band_option(walks):
+    _, b = walks
+    shorter = b.with_motion(b.motion[:181], source="shorter.bvh")  # 3 s against 4 s: off the grid's diagonal
+    pair = prepare_pair(shorter, b, align="dtw", dtw_band=1e-4)
+    assert pair.pairing.mode == "resample"
+    assert "widen --dtw-band" in pair.pairing.warnings[0]
+
+
+def test_the_dtw_band_reaches_the_time_warp(walks):
+    _, b = walks
+    frames = np.arange(b.frame_count, dtype=float)
+    warp = frames + 40.0 * np.sin(np.pi * frames / (b.frame_count - 1))  # up to 0.67 s off the diagonal
+    from pca_blend.core.align.modes import sample_frames
+    from pca_blend.core.rotations.euler import unwrap
+
+    motion = b.motion.copy()
+    rotations = b.skeleton.rotation_columns()
+    motion[:, rotations] = unwrap(motion[:, rotations])
+    warped = b.with_motion(sample_frames(motion, warp), source="warped.bvh")
+    seconds = np.arange(b.frame_count) * b.frame_time
+    wide = prepare_pair(warped, b, align="dtw", dtw_band=1.0).pairing
+    narrow = prepare_pair(warped, b, align="dtw", dtw_band=0.2).pairing
+    assert wide.details["dtw_band_seconds"] == 1.0 and narrow.details["dtw_band_seconds"] == 0.2
+    assert np.abs(wide.other_times - seconds).max() > 0.5
+    assert np.abs(narrow.other_times - seconds).max() <= 0.2 + b.frame_time
 
 
 

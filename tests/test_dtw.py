@@ -310,3 +310,62 @@ def test_real_pairs_warp_monotonically_and_match_poses_better_than_uniform_stret
         return np.linalg.norm(features_a - matched, axis=1).mean()
 
     assert mean_distance(warped) < mean_distance(times_a * times_b[-1] / times_a[-1])
+
+
+# --- the band --------------------------------------------------------------------------------
+
+
+def features_warped_by(frames: int, deviation: float, seed: int = 3):
+    """Smooth features and the same features warped by up to ``deviation`` frames (ends kept)."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(frames, dtype=float)
+    mixing = rng.normal(size=(3, 6))
+    curve = lambda x: np.stack([np.sin(x / 9.0), np.cos(x / 13.0), np.sin(x / 5.0 + 1.0)], axis=1) @ mixing
+    warp = t + deviation * np.sin(np.pi * t / (frames - 1))
+    return curve(t), curve(warp)
+
+
+def test_a_banded_warp_equals_the_full_one_where_the_best_path_lies_in_the_band():
+    reference, other = features_warped_by(400, 12.0)
+    full = dtw_path(reference, other, smoothing=0)
+    assert np.abs(full - np.arange(400)).max() > 8.0  # the path leaves the diagonal
+    banded = dtw_path(reference, other, band=30.0, smoothing=0)
+    np.testing.assert_array_equal(banded, full)
+
+
+def test_a_banded_path_stays_in_its_band():
+    reference, other = features_warped_by(400, 40.0)
+    diagonal = np.arange(400, dtype=float)
+    assert np.abs(dtw_path(reference, other, smoothing=0) - diagonal).max() > 25.0
+    for band in (3.0, 10.0):
+        positions = dtw_path(reference, other, band=band, smoothing=0)
+        assert np.abs(positions - diagonal).max() <= band + 1e-9
+        assert np.all(np.diff(positions) > 0) and positions[-1] == 399
+
+
+def test_the_cells_a_band_searches_grow_linearly_with_the_frames():
+    from pca_blend.core.align.dtw import _allowed_columns
+
+    def cells(frames: int, band: float | None) -> int:
+        low, high = _allowed_columns(frames, int(frames * 1.3), 2, None, band)
+        return int(np.maximum(high - low + 1, 0).sum())
+
+    assert cells(20_000, 60.0) == pytest.approx(2 * cells(10_000, 60.0), rel=0.01)
+    assert cells(40_000, 60.0) == pytest.approx(4 * cells(10_000, 60.0), rel=0.01)
+    assert cells(10_000, 60.0) <= 10_000 * 121
+    assert cells(20_000, None) == pytest.approx(4 * cells(10_000, None), rel=0.01)  # without: the square
+
+
+def test_warp_times_keeps_its_band_in_seconds():
+    rate = 60.0
+    reference, other = features_warped_by(600, 90.0)  # up to 1.5 s off at 60 Hz
+    times = np.arange(600) / rate
+    assert np.abs(warp_times(times, reference, times, other, band=None) - times).max() > 1.0
+    for band in (0.25, 0.5):
+        assert np.abs(warp_times(times, reference, times, other, band=band) - times).max() <= band + 1e-9
+
+
+@pytest.mark.parametrize("band", [0.0, -1.0, float("nan"), float("inf"), True])
+def test_a_band_must_be_a_positive_number(band):
+    with pytest.raises(PcaBlendError, match="DTW band must be a positive number"):
+        warp_times(np.arange(10) / 60.0, np.zeros((10, 2)), np.arange(10) / 60.0, np.zeros((10, 2)), band=band)

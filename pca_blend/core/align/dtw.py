@@ -23,6 +23,12 @@ MAX_SLOPE_LIMIT = 16
 # Backpointers are one byte per cell inside the allowed region: refuse beyond this many
 # (250 MB) and ask for a band instead of running out of memory.
 MAX_PATH_CELLS = 250_000_000
+# warp_times' default band: the path stays within this many seconds of the diagonal of the
+# two timelines stretched onto each other. A second is about one gait cycle; a time
+# warp that needs more is pairing different motions, not one motion at two paces.
+DEFAULT_BAND_SECONDS = 1.0
+# The slope bound alignment uses: either clip is played at most this many times faster.
+DTW_MAX_SLOPE = 2
 # Rows of the local cost computed per matrix product, bounded so a block stays small.
 _BLOCK_BYTES = 16_000_000
 
@@ -63,6 +69,7 @@ def dtw_path(
     *,
     max_slope: float = 2.0,
     window: float | None = None,
+    band: float | None = None,
     smoothing: int = 2,
 ) -> np.ndarray:
     """(N,) position in ``other`` (M, D) matched by each frame of ``reference`` (N, D).
@@ -75,9 +82,11 @@ def dtw_path(
     averages the steps, so the slope bound still holds).
 
     ``window``, if given, is a Sakoe-Chiba band: frames pair only where their normalised clip
-    times i / (N - 1) and j / (M - 1) differ by at most ``window``. Without it, the region
-    the slope bound allows is searched whole. Time and memory grow with the cells searched
-    (one byte each).
+    times i / (N - 1) and j / (M - 1) differ by at most ``window``. ``band``, if given, is
+    one of fixed width: frames pair only where j lies within ``band`` frames of the diagonal
+    i (M - 1) / (N - 1), so the cells searched grow linearly with the frames. Without either,
+    the region the slope bound allows is searched whole. Time and memory grow with the cells
+    searched (one byte each).
     """
     reference = _check_features(reference, "reference")
     other = _check_features(other, "other")
@@ -89,6 +98,8 @@ def dtw_path(
     slope = _check_slope(max_slope)
     if window is not None and not (isinstance(window, (int, float)) and window > 0.0):
         raise PcaBlendError(f"DTW window must be a positive fraction of the clip, got {window!r}")
+    if band is not None:
+        _check_band(band, "frames")
     if isinstance(smoothing, bool) or int(smoothing) != smoothing or smoothing < 0:
         raise PcaBlendError(f"DTW smoothing must be a whole number of frames >= 0, got {smoothing!r}")
 
@@ -99,14 +110,14 @@ def dtw_path(
         raise PcaBlendError(
             f"cannot time-warp {m} frames onto {n} reference frames with a slope of at most "
             f"{slope}: the longer clip may be at most {slope} times the shorter "
-            "(trim the clips or raise the slope bound)"
+            "(trim the longer clip)"
         )
-    low, high = _allowed_columns(n, m, slope, window)
+    low, high = _allowed_columns(n, m, slope, window, band)
     cells = int(np.sum(np.maximum(high - low + 1, 0)))
     if cells > MAX_PATH_CELLS:
         raise PcaBlendError(
             f"DTW of {n} by {m} frames would search {cells} cells (over {MAX_PATH_CELLS}): "
-            "give a smaller window, or resample the clips to a lower frame rate"
+            "give a band or a smaller window, or resample the clips to a lower frame rate"
         )
     corners = _best_path(reference, other, slope, low, high)
     positions = np.interp(np.arange(n, dtype=float), corners[:, 0], corners[:, 1])
@@ -121,6 +132,7 @@ def warp_times(
     *,
     max_slope: float = 2.0,
     window: float | None = None,
+    band: float | None = DEFAULT_BAND_SECONDS,
     max_rate: float | None = 120.0,
 ) -> np.ndarray:
     """(N,) time in seconds in the other clip matched by each reference frame.
@@ -131,6 +143,10 @@ def warp_times(
     back at the reference's own frame times. The slope bound then holds in seconds. The first
     frame maps to ``other_times[0]``, the last to ``other_times[-1]``.
 
+    ``band`` (seconds, default DEFAULT_BAND_SECONDS; None: no band) keeps the path within
+    that much of the other clip's time on the diagonal of the two timelines stretched onto
+    each other, so the search grows linearly with the clips' length.
+
     The path is accurate to about half a step of the common rate, so the default cap is the
     CMU rate of 120 Hz (at 60 Hz a 120 fps clip would be off by a frame); it bounds the
     search for very long clips (a 10,000 by 10,000 frame warp takes under 2 s).
@@ -138,6 +154,8 @@ def warp_times(
     reference_times = _check_times(reference_times, reference_features, "reference")
     other_times = _check_times(other_times, other_features, "other")
     slope = _check_slope(max_slope)
+    if band is not None:
+        band = _check_band(band, "seconds")
     if max_rate is not None and not max_rate > 0.0:
         raise PcaBlendError(f"DTW rate cap must be positive frames per second, got {max_rate!r}")
     n, m = reference_times.size, other_times.size
@@ -149,7 +167,7 @@ def warp_times(
         raise PcaBlendError(
             f"cannot time-warp {m} frames ({other_span:.3f} s) onto {n} reference frames "
             f"({reference_span:.3f} s) with a slope of at most {slope}: the longer clip may "
-            f"last at most {slope} times the shorter (trim the clips or raise the slope bound)"
+            f"last at most {slope} times the shorter (trim the longer clip)"
         )
     # The common step: the finer clip's mean frame time, no finer than the cap allows.
     step = min(reference_span / (n - 1), other_span / (m - 1))
@@ -157,14 +175,15 @@ def warp_times(
         step = max(step, 1.0 / max_rate)
     reference_grid = _grid(reference_times, step)
     other_grid = _grid(other_times, step)
+    # Grids are evenly spaced, so a fractional grid position is a time by one multiply-add.
+    other_step = other_span / (other_grid.size - 1)
     positions = dtw_path(
         _resample_at(reference_times, reference_features, reference_grid),
         _resample_at(other_times, other_features, other_grid),
         max_slope=slope,
         window=window,
+        band=None if band is None else band / other_step,
     )
-    # Grids are evenly spaced, so a fractional grid position is a time by one multiply-add.
-    other_step = other_span / (other_grid.size - 1)
     grid_times = other_times[0] + positions * other_step
     warped = np.interp(reference_times, reference_grid, grid_times)
     warped[0], warped[-1] = other_times[0], other_times[-1]
@@ -218,6 +237,12 @@ def _check_slope(max_slope: float) -> int:
     return int(math.floor(max_slope))
 
 
+def _check_band(band: float, unit: str) -> float:
+    if isinstance(band, bool) or not isinstance(band, (int, float)) or not math.isfinite(band) or band <= 0.0:
+        raise PcaBlendError(f"DTW band must be a positive number of {unit}, got {band!r}")
+    return float(band)
+
+
 def _check_times(times: np.ndarray, features: np.ndarray, role: str) -> np.ndarray:
     times = np.asarray(times, dtype=float)
     features = _check_features(features, role)
@@ -245,8 +270,10 @@ def _resample_at(times: np.ndarray, values: np.ndarray, new_times: np.ndarray) -
     return values[left] * (1.0 - weight) + values[right] * weight
 
 
-def _allowed_columns(n: int, m: int, slope: int, window: float | None) -> tuple[np.ndarray, np.ndarray]:
-    """Per reference frame i, the first and last other frame j a slope-bounded path can reach.
+def _allowed_columns(n: int, m: int, slope: int, window: float | None,
+                     band: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Per reference frame i, the first and last other frame j a slope-bounded path can reach,
+    within the window (a fraction of the other clip) and the band (frames) if given.
 
     With steps of slope 1/s..s, (i, j) is reachable from (0, 0) exactly when j <= s i and
     i <= s j, and the end is reachable from it likewise. Both bounds rise with i.
@@ -259,6 +286,10 @@ def _allowed_columns(n: int, m: int, slope: int, window: float | None) -> tuple[
         centre = i / (n - 1) * (m - 1)
         low = np.maximum(low, np.ceil(centre - window * (m - 1) - 1e-9).astype(int))
         high = np.minimum(high, np.floor(centre + window * (m - 1) + 1e-9).astype(int))
+    if band is not None:
+        centre = i / (n - 1) * (m - 1)
+        low = np.maximum(low, np.ceil(centre - band - 1e-9).astype(int))
+        high = np.minimum(high, np.floor(centre + band + 1e-9).astype(int))
     return low.astype(np.int64), high.astype(np.int64)
 
 
@@ -277,70 +308,75 @@ def _best_path(
     Row by row: every step starts at least one reference frame back, so a row needs only the
     previous s rows of accumulated cost (kept in a ring) and the code of the winning step is
     the only thing stored per cell. Code 0 is the diagonal (1, 1), codes 1..s-1 the steps
-    (1, k) for k = 2..s, codes s..2s-2 the steps (k, 1).
+    (1, k) for k = 2..s, codes s..2s-2 the steps (k, 1); on a tie the lowest code wins.
+
+    A ring row holds only the columns its own and the next s rows can read, from
+    ``low[i] - s`` on (both bounds rise with i), so a band of fixed width costs the same per
+    row however long the clips are: time and memory grow linearly with the frames.
     """
     n, m = reference.shape[0], other.shape[0]
-    pad = slope  # inf columns left of 0, so that j - k never indexes below the array
     ring = slope + 1
-    total = np.full((ring, m + pad), np.inf)  # accumulated cost g(i, j) at [i % ring, pad + j]
-    local = np.full((ring, m + pad), np.inf)  # local cost d(i, j), same layout
+    rows = np.arange(n)
+    origins = low - slope  # column of a ring row's first entry
+    ahead = high[np.minimum(rows + slope, n - 1)]
+    width = int(max(1, (ahead - origins).max() + 1))
+    total = np.full((ring, width), np.inf)  # accumulated cost g(i, j) at [i % ring, j - origins[i]]
+    local = np.full((ring, width), np.inf)  # local cost d(i, j), same layout
     offsets = np.concatenate([[0], np.cumsum(np.maximum(high - low + 1, 0))])
     codes = np.zeros(int(offsets[-1]), dtype=np.int8)
+    candidates = np.empty((2 * slope - 1, width))
+    along = np.empty(width)
 
-    # A row's local cost is needed over its own columns, s further left (the first cell of a
-    # (1, k) step) and the columns of the next s - 1 rows (the cells of a (k, 1) step).
-    span_low = np.maximum(low - slope, 0)
-    span_high = high[np.minimum(np.arange(n) + slope - 1, n - 1)]
-    block_rows = max(1, _BLOCK_BYTES // (8 * m))
+    block_rows = max(1, min(n, _BLOCK_BYTES // (8 * (width + 2 * slope * 256)), 256))
     block: np.ndarray | None = None
     block_start = block_low = 0
-
     for i in range(n):
         if block is None or i >= block_start + block.shape[0]:
             block_start, block_end = i, min(n, i + block_rows)
-            block_low = int(span_low[i])
-            block_high = max(int(span_high[block_end - 1]), block_low - 1)
-            block = _local_costs(reference, other, slice(i, block_end), slice(block_low, block_high + 1))
-        row = i % ring
+            block_low = max(int(origins[i]), 0)
+            block_high = min(int(origins[block_end - 1]) + width, m)
+            block = _local_costs(reference, other, slice(i, block_end), slice(block_low, max(block_high, block_low)))
+        row, origin = i % ring, int(origins[i])
+        # This row's local costs over its ring columns, inf outside the other clip.
+        first, stop = max(origin, 0), min(origin + width, m)
         local[row] = np.inf
-        lo_span, hi_span = int(span_low[i]), int(span_high[i])
-        if lo_span <= hi_span:
-            local[row, pad + lo_span : pad + hi_span + 1] = block[
-                i - block_start, lo_span - block_low : hi_span - block_low + 1
-            ]
+        if first < stop:
+            local[row, first - origin:stop - origin] = block[i - block_start, first - block_low:stop - block_low]
         total[row] = np.inf
-        # This row's columns, padded. A row can be empty: at the steepest slope the path
-        # steps over some rows, and only its corners are cells.
-        a, b = pad + int(low[i]), pad + max(int(high[i]) + 1, int(low[i]))
+        # This row's allowed columns, as ring indices. A row can be empty: at the steepest
+        # slope the path steps over some rows, and only its corners are cells.
+        a, b = slope, slope + max(int(high[i] - low[i]) + 1, 0)
         if i == 0:
             total[row, a:b] = local[row, a:b]  # only (0, 0) is allowed in row 0
             continue
+        count = b - a
+        shift = origin - int(origins[i - 1])  # row i - 1 holds a column this many entries on
         previous = total[(i - 1) % ring]
-        best = previous[a - 1 : b - 1] + 2.0 * local[row, a:b]
-        code = np.zeros(b - a, dtype=np.int8)
-        along = np.zeros(b - a)  # d at the further cells of the step, summed
+        best = candidates[:, :count]
+        np.add(previous[a - 1 + shift:b - 1 + shift], 2.0 * local[row, a:b], out=best[0])
+        along[:count] = 0.0  # d at the further cells of the step, summed
         for k in range(2, slope + 1):  # (1, k): from (i - 1, j - k)
-            along += local[row, a - k + 2 : b - k + 2]
-            candidate = previous[a - k : b - k] + 2.0 * local[row, a - k + 1 : b - k + 1] + along
-            better = candidate < best
-            best = np.where(better, candidate, best)
-            code[better] = k - 1
-        along = np.zeros(b - a)
-        for k in range(2, min(slope, i) + 1):  # (k, 1): from (i - k, j - 1)
-            along += local[(i - k + 2) % ring, a:b]
-            candidate = (
-                total[(i - k) % ring, a - 1 : b - 1] + 2.0 * local[(i - k + 1) % ring, a:b] + along
-            )
-            better = candidate < best
-            best = np.where(better, candidate, best)
-            code[better] = slope - 2 + k
-        total[row, a:b] = best
-        codes[offsets[i] : offsets[i + 1]] = code
+            along[:count] += local[row, a - k + 2:b - k + 2]
+            np.add(previous[a - k + shift:b - k + shift] + 2.0 * local[row, a - k + 1:b - k + 1], along[:count],
+                   out=best[k - 1])
+        along[:count] = 0.0
+        for k in range(2, slope + 1):  # (k, 1): from (i - k, j - 1)
+            if k > i:
+                best[slope - 2 + k] = np.inf
+                continue
+            # Row r holds column j at index j - origins[r]: this row's index plus shifts[r].
+            far, near, start = (int(origins[i] - origins[r]) for r in (i - k + 2, i - k + 1, i - k))
+            along[:count] += local[(i - k + 2) % ring, a + far:b + far]
+            np.add(total[(i - k) % ring, a - 1 + start:b - 1 + start]
+                   + 2.0 * local[(i - k + 1) % ring, a + near:b + near], along[:count], out=best[slope - 2 + k])
+        code = np.argmin(best, axis=0)
+        total[row, a:b] = best[code, np.arange(count)]
+        codes[offsets[i]:offsets[i + 1]] = code
 
-    if not np.isfinite(total[(n - 1) % ring, pad + m - 1]):
+    if not np.isfinite(total[(n - 1) % ring, m - 1 - int(origins[n - 1])]):
         raise PcaBlendError(
             f"no slope-bounded DTW path joins {n} reference frames to {m} other frames "
-            "inside the window: widen the window"
+            "inside the window or band: widen the window or the band"
         )
     corners = [(n - 1, m - 1)]
     i, j = n - 1, m - 1

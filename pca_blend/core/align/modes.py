@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import PcaBlendError
+from .dtw import DEFAULT_BAND_SECONDS as DTW_BAND_SECONDS, DTW_MAX_SLOPE, warp_times
 
 ALIGN_MODES = ("resample", "cycle", "dtw")
 CYCLE_FRAMES = 60  # the paper time-normalises each gait cycle to 60 frames
@@ -224,32 +225,47 @@ def align_cycle(a: Timeline, b: Timeline, base: str, frame_count: int | None) ->
     )
 
 
-def align_dtw(a: Timeline, b: Timeline, base: str, frame_count: int | None) -> Pairing:
-    """The other clip warped onto the base clip's timeline by dynamic time warping."""
-    from .dtw import warp_times
-
+def align_dtw(a: Timeline, b: Timeline, base: str, frame_count: int | None,
+              band: float | None = DTW_BAND_SECONDS) -> Pairing:
+    """The other clip warped onto the base clip's timeline by dynamic time warping, within
+    ``band`` seconds of the diagonal of the two timelines stretched onto each other (None:
+    anywhere the slope bound allows, at a cost that grows with the square of the frames)."""
     base_clip, other_clip = _ordered(base, a, b)
     base_times = np.arange(base_clip.frame_count) * base_clip.frame_time
     other_times = np.arange(other_clip.frame_count) * other_clip.frame_time
-    try:
-        paired = warp_times(base_times, base_clip.features(), other_times, other_clip.features())
-    except PcaBlendError as error:  # e.g. one clip more than twice as long: the slope bound forbids it
+    durations = {clip.label: (clip.frame_count - 1) * clip.frame_time for clip in (a, b)}
+    longer, shorter = sorted(durations, key=durations.get, reverse=True)
+    if durations[longer] > DTW_MAX_SLOPE * durations[shorter]:
         return _fallback(a, b, base, frame_count, "dtw",
-                         f"no time warp within the slope bound: {error}; to blend such clips, trim the "
-                         "longer one or choose --align cycle")
+                         f"no time warp: {longer} lasts {durations[longer]:.2f} s and {shorter} "
+                         f"{durations[shorter]:.2f} s, and a warp stretches a clip at most {DTW_MAX_SLOPE:g} times; "
+                         f"to time-warp them, trim {longer} to under {DTW_MAX_SLOPE * durations[shorter]:.2f} s "
+                         "(or choose --align cycle)")
+    try:
+        paired = warp_times(base_times, base_clip.features(), other_times, other_clip.features(),
+                            max_slope=DTW_MAX_SLOPE, band=band)
+    except PcaBlendError as error:  # e.g. a band too narrow for any path, or too many cells
+        widen = "widen --dtw-band" if band is not None else "give --dtw-band"
+        return _fallback(a, b, base, frame_count, "dtw",
+                         f"no time warp: {error}; to time-warp these clips, {widen} or trim them "
+                         "(or choose --align cycle)")
     other_positions = paired / other_clip.frame_time
     count = base_clip.frame_count if frame_count is None else frame_count
     base_fit = _stretch(count, base_clip.frame_count)
     other_fit = np.interp(base_fit, np.arange(base_clip.frame_count, dtype=float), other_positions)
     fit_a, fit_b = _ordered(base, base_fit, other_fit)
-    return Pairing("dtw", base, fit_a, fit_b, other_positions, paired)
+    return Pairing("dtw", base, fit_a, fit_b, other_positions, paired, details={"dtw_band_seconds": band})
 
 
 ALIGNERS = {"resample": align_resample, "cycle": align_cycle, "dtw": align_dtw}
 
 
-def align(mode: str, a: Timeline, b: Timeline, base: str, frame_count: int | None) -> Pairing:
-    """Pair the clips' frames by ``mode`` (one of ALIGN_MODES)."""
+def align(mode: str, a: Timeline, b: Timeline, base: str, frame_count: int | None, *,
+          dtw_band: float | None = DTW_BAND_SECONDS) -> Pairing:
+    """Pair the clips' frames by ``mode`` (one of ALIGN_MODES); ``dtw_band`` is the time
+    warp's band in seconds (see `align_dtw`)."""
     if mode not in ALIGNERS:
         raise PcaBlendError(f"unknown alignment mode {mode!r}; choose from {', '.join(ALIGN_MODES)}")
+    if mode == "dtw":
+        return align_dtw(a, b, base, frame_count, dtw_band)
     return ALIGNERS[mode](a, b, base, frame_count)

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..align.modes import DTW_BAND_SECONDS
 from ..cleanup.steps import DEFAULT_CLAMP_DEG, Cleanup, CleanupSettings, RowsAndClips, clean_up
 from ..errors import PcaBlendError
 from ..motion.clip import Clip
@@ -39,6 +40,7 @@ class BlendSettings:
     foot_lock: bool = True  # keep the base clip's planted feet planted (two-bone IK)
     smooth_hz: float | None = None  # zero-phase low-pass of the result's rotations, cut-off in Hz
     clamp_deg: float | None = DEFAULT_CLAMP_DEG  # hold each joint within the inputs' range plus this (None: off)
+    dtw_band: float | None = DTW_BAND_SECONDS  # align='dtw': seconds either side of the diagonal (None: no band)
 
     @property
     def cleanup(self) -> CleanupSettings:
@@ -100,7 +102,8 @@ def blend_clips(clip_a: Clip, clip_b: Clip, settings: BlendSettings = BlendSetti
     recipe = parse_recipe(settings.recipe)
     pair = prepare_pair(clip_a, clip_b, base=settings.base, frame_count=settings.frame_count,
                         align=settings.align, align_facing=settings.align_facing, space=settings.space,
-                        up=settings.up, feet=settings.feet, still_a=still[0], still_b=still[1])
+                        up=settings.up, feet=settings.feet, still_a=still[0], still_b=still[1],
+                        dtw_band=settings.dtw_band)
     analysis = analyze_pair(pair)
     n = choose_n_components(analysis, settings.n_components, settings.sigma)
     return finish_blend(pair, analysis, recipe, n, settings.cleanup)

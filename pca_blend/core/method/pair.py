@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..align.dtw import rotation_features
-from ..align.modes import ALIGN_MODES, Pairing, Timeline, align as align_frames
+from ..align.modes import ALIGN_MODES, DTW_BAND_SECONDS, Pairing, Timeline, align as align_frames
 from ..errors import PcaBlendError
 from ..motion.clip import MAX_VALUE, Clip, check_frame_time, check_skeleton_bounds
 from ..gait.contacts import detect_contacts
@@ -196,6 +196,7 @@ def prepare_pair(
     clip_a: Clip, clip_b: Clip, *, base: str = DEFAULT_BASE, frame_count: int | None = None,
     align: str = DEFAULT_ALIGN, align_facing: bool = True, space: str = DEFAULT_SPACE, up: str | None = None,
     feet: tuple[str, ...] | None = None, still_a: tuple[str, ...] = (), still_b: tuple[str, ...] = (),
+    dtw_band: float | None = DTW_BAND_SECONDS,
 ) -> PreparedPair:
     """Check the skeletons, pair the two clips' frames and give their rows in ``space``.
 
@@ -203,7 +204,8 @@ def prepare_pair(
     names) the feet found from its shape. ``still_a``/``still_b`` name joints A's or B's
     source does not animate (an action without curves for them): where only one clip
     animates a joint, the other takes its paired rotations, so the blend keeps that motion
-    instead of halving it towards the rest pose."""
+    instead of halving it towards the rest pose. ``dtw_band`` is the time warp's band in
+    seconds (``align='dtw'``; None: no band)."""
     frame_count = check_request(base, align, space, frame_count)
     _check_clip(clip_a, "A")
     _check_clip(clip_b, "B")
@@ -244,7 +246,8 @@ def prepare_pair(
     notes.extend(warnings)
 
     pairing = align_frames(align, _timeline(clip_a, "A", poses[0], layout, gaits[0], no_feet),
-                           _timeline(clip_b, "B", poses[1], layout, gaits[1], no_feet), base, frame_count)
+                           _timeline(clip_b, "B", poses[1], layout, gaits[1], no_feet), base, frame_count,
+                           dtw_band=dtw_band)
     notes.extend(pairing.warnings)
 
     slerp = space == "tangent"
