@@ -30,19 +30,48 @@ def hat(vectors: np.ndarray) -> np.ndarray:
 
 
 def exp(rotation_vectors: np.ndarray) -> np.ndarray:
-    """(..., 3, 3) rotations of (..., 3) rotation vectors (Rodrigues' formula)."""
+    """(..., 3, 3) rotations of (..., 3) rotation vectors (Rodrigues' formula).
+
+    ``I + a K + b K^2`` with K = hat(v), a = sin(x)/x, b = (1 - cos x)/x^2, written entry by
+    entry through K^2 = v v^T - x^2 I (no batch of 3 x 3 products: a million joint frames
+    take a fraction of a second)."""
     vectors = np.asarray(rotation_vectors, dtype=float)
     if vectors.shape[-1:] != (3,):
         raise PcaBlendError(f"rotation vectors need 3 values in the last axis, got shape {vectors.shape}")
-    angle = np.linalg.norm(vectors, axis=-1)
+    x, y, z = vectors[..., 0], vectors[..., 1], vectors[..., 2]
+    squared = x * x + y * y + z * z
+    angle = np.sqrt(squared)
     small = angle < _SMALL_ANGLE
-    squared = angle * angle
     safe = np.where(small, 1.0, angle)
     # sin(x)/x and (1 - cos x)/x^2, by their series where x is small.
     a = np.where(small, 1.0 - squared / 6.0 + squared * squared / 120.0, np.sin(safe) / safe)
     b = np.where(small, 0.5 - squared / 24.0 + squared * squared / 720.0, (1.0 - np.cos(safe)) / (safe * safe))
-    skew = hat(vectors)
-    return np.eye(3) + a[..., None, None] * skew + b[..., None, None] * (skew @ skew)
+    diagonal = 1.0 - b * squared
+    bx, by, bz = b * x, b * y, b * z
+    ax, ay, az = a * x, a * y, a * z
+    result = np.empty(vectors.shape[:-1] + (3, 3))
+    result[..., 0, 0] = diagonal + bx * x
+    result[..., 1, 1] = diagonal + by * y
+    result[..., 2, 2] = diagonal + bz * z
+    xy, xz, yz = bx * y, bx * z, by * z
+    result[..., 0, 1] = xy - az
+    result[..., 1, 0] = xy + az
+    result[..., 0, 2] = xz + ay
+    result[..., 2, 0] = xz - ay
+    result[..., 1, 2] = yz - ax
+    result[..., 2, 1] = yz + ax
+    return result
+
+
+def _sin_cos_axis(rotations: np.ndarray):
+    """The skew part's three components (sin(angle) times the axis), sin(angle) and cos(angle)."""
+    x = 0.5 * (rotations[..., 2, 1] - rotations[..., 1, 2])
+    y = 0.5 * (rotations[..., 0, 2] - rotations[..., 2, 0])
+    z = 0.5 * (rotations[..., 1, 0] - rotations[..., 0, 1])
+    sin = np.sqrt(x * x + y * y + z * z)
+    trace = rotations[..., 0, 0] + rotations[..., 1, 1] + rotations[..., 2, 2]
+    cos = np.clip((trace - 1.0) / 2.0, -1.0, 1.0)
+    return (x, y, z), sin, cos
 
 
 def log(rotations: np.ndarray) -> np.ndarray:
@@ -55,29 +84,28 @@ def log(rotations: np.ndarray) -> np.ndarray:
     rotations = np.asarray(rotations, dtype=float)
     if rotations.shape[-2:] != (3, 3):
         raise PcaBlendError(f"rotations need shape (..., 3, 3), got {rotations.shape}")
-    skew = 0.5 * np.stack(
-        [rotations[..., 2, 1] - rotations[..., 1, 2], rotations[..., 0, 2] - rotations[..., 2, 0],
-         rotations[..., 1, 0] - rotations[..., 0, 1]], axis=-1,
-    )  # sin(angle) * axis
-    sin = np.linalg.norm(skew, axis=-1)
-    cos = np.clip((np.trace(rotations, axis1=-2, axis2=-1) - 1.0) / 2.0, -1.0, 1.0)
+    (x, y, z), sin, cos = _sin_cos_axis(rotations)
     angle = np.arctan2(sin, cos)
     small = angle < _SMALL_ANGLE
     safe_sin = np.where(small | (sin == 0.0), 1.0, sin)
     # angle / sin(angle), by its series where the angle is small.
     ratio = np.where(small, 1.0 + angle * angle / 6.0, angle / safe_sin)
-    vectors = skew * ratio[..., None]
+    vectors = np.empty(rotations.shape[:-1])
+    vectors[..., 0] = x * ratio
+    vectors[..., 1] = y * ratio
+    vectors[..., 2] = z * ratio
     near_half_turn = cos < _NEAR_HALF_TURN
     if np.any(near_half_turn):
         chosen = rotations[near_half_turn]
         chosen_cos = cos[near_half_turn]
+        skew = np.stack([x[near_half_turn], y[near_half_turn], z[near_half_turn]], axis=-1)
         symmetric = 0.5 * (chosen + np.swapaxes(chosen, -1, -2)) - chosen_cos[:, None, None] * np.eye(3)
         # The column with the largest diagonal entry is the best-conditioned multiple of the axis.
         best = np.argmax(np.diagonal(symmetric, axis1=-2, axis2=-1), axis=-1)
         axis = symmetric[np.arange(len(best)), :, best]
         axis /= np.maximum(np.linalg.norm(axis, axis=-1, keepdims=True), 1e-300)
         # The axis' sign is the skew part's where it has one (exactly at pi both signs are right).
-        sign = np.where(np.sum(axis * skew[near_half_turn], axis=-1) < 0.0, -1.0, 1.0)
+        sign = np.where(np.sum(axis * skew, axis=-1) < 0.0, -1.0, 1.0)
         vectors[near_half_turn] = axis * (sign * angle[near_half_turn])[:, None]
     return vectors
 
@@ -85,7 +113,8 @@ def log(rotations: np.ndarray) -> np.ndarray:
 def geodesic_angle(rotations_a: np.ndarray, rotations_b: np.ndarray) -> np.ndarray:
     """(...) angle in radians, in [0, pi], of the rotation taking ``rotations_a`` to ``rotations_b``."""
     relative = np.swapaxes(np.asarray(rotations_a, dtype=float), -1, -2) @ np.asarray(rotations_b, dtype=float)
-    return np.linalg.norm(log(relative), axis=-1)
+    _, sin, cos = _sin_cos_axis(relative)
+    return np.arctan2(sin, cos)  # |log(relative)|, without the axis
 
 
 def nearest_rotation(matrices: np.ndarray) -> np.ndarray:
