@@ -6,7 +6,7 @@ from collections.abc import Iterable
 
 import numpy as np
 
-from ..rotations.euler import axis_rotation
+from ..rotations.euler import axis_rotation, euler_to_matrix
 from ..motion.clip import POSITION_CHANNELS, ROTATION_CHANNELS, Clip
 
 
@@ -16,10 +16,14 @@ def local_rotations(clip: Clip, index: int, motion: np.ndarray | None = None) ->
     ``motion`` (F, C) replaces the clip's own channel values."""
     motion = clip.motion if motion is None else motion
     joint = clip.skeleton.joints[index]
+    rotations = [(column, channel[0]) for column, channel in zip(clip.skeleton.channel_columns(index), joint.channels)
+                 if channel in ROTATION_CHANNELS]
+    order = "".join(axis for _, axis in rotations)
+    if sorted(order) == ["X", "Y", "Z"]:  # the usual three: the product's entries written out at once
+        return euler_to_matrix(motion[:, [column for column, _ in rotations]], order)
     local = np.broadcast_to(np.eye(3), (motion.shape[0], 3, 3)).copy()
-    for column, channel in zip(clip.skeleton.channel_columns(index), joint.channels):
-        if channel in ROTATION_CHANNELS:
-            local = local @ axis_rotation(motion[:, column], channel[0])
+    for column, axis in rotations:
+        local = local @ axis_rotation(motion[:, column], axis)
     return local
 
 
@@ -74,8 +78,6 @@ def joint_transforms(clip: Clip, joints: Iterable[int | None] | None = None) -> 
             orientations[:, index] = local
         else:
             parent_orientation = orientations[:, joint.parent]
-            positions[:, index] = positions[:, joint.parent] + np.einsum(
-                "fij,fj->fi", parent_orientation, translation
-            )
+            positions[:, index] = positions[:, joint.parent] + (parent_orientation @ translation[:, :, None])[:, :, 0]
             orientations[:, index] = parent_orientation @ local
     return positions, orientations
