@@ -15,10 +15,10 @@ from typing import Sequence
 import numpy as np
 
 from ..errors import PcaBlendError
-from ..motion.clip import ROTATION_CHANNELS, Clip
-from ..rotations.euler import axis_rotation
+from ..motion.clip import Clip
+from ..motion.kinematics import local_rotations
 from ..rotations.so3 import geodesic_angle
-from .contacts import detect_contacts, remove_flicker
+from .contacts import detect_contacts, remove_flicker, true_runs
 from .feet import SIDES, Foot, find_feet, gait_pair
 
 # A clip loops when the mean joint rotation from its last frame to its first is below this,
@@ -56,19 +56,11 @@ def _local_rotations(clip: Clip) -> np.ndarray:
 
     The root is left out: its rotation carries the heading, which a looped walk may change.
     """
-    skeleton = clip.skeleton
-    rotations = []
-    for index, joint in enumerate(skeleton.joints):
-        if joint.parent < 0 or not joint.rotation_order:
-            continue
-        matrix = np.broadcast_to(np.eye(3), (clip.frame_count, 3, 3)).copy()
-        for column, channel in zip(skeleton.channel_columns(index), joint.channels):
-            if channel in ROTATION_CHANNELS:
-                matrix = matrix @ axis_rotation(clip.motion[:, column], channel[0])
-        rotations.append(matrix)
-    if not rotations:
-        return np.zeros((clip.frame_count, 0, 3, 3))
-    return np.stack(rotations, axis=1)
+    joints = [index for index, joint in enumerate(clip.skeleton.joints) if joint.parent >= 0 and joint.rotation_order]
+    rotations = np.empty((clip.frame_count, len(joints), 3, 3))
+    for k, index in enumerate(joints):
+        rotations[:, k] = local_rotations(clip, index)
+    return rotations
 
 
 def _seam_and_steps(clip: Clip) -> tuple[float, np.ndarray]:
@@ -104,11 +96,13 @@ def _strikes(contact: np.ndarray, cyclic: bool) -> np.ndarray:
     return np.flatnonzero(contact & ~before)
 
 
-def _steps_between(strikes: np.ndarray, start: float, stop: float) -> int:
-    """Strikes of the other foot inside a cycle, away from its ends: a strike within
-    STRIKE_MARGIN of the cycle's length of either end lands with this foot's, no step."""
-    margin = STRIKE_MARGIN * (stop - start)
-    return int(np.count_nonzero((strikes > start + margin) & (strikes < stop - margin)))
+def _steps_between(strikes: np.ndarray, start, stop):
+    """Strikes of the other foot (sorted) inside a cycle, away from its ends: a strike within
+    STRIKE_MARGIN of the cycle's length of either end lands with this foot's, no step.
+    ``start`` and ``stop`` may be arrays of cycles: a binary search each, not a scan."""
+    margin = STRIKE_MARGIN * (np.asarray(stop, dtype=float) - start)
+    inside = np.searchsorted(strikes, stop - margin, side="left") - np.searchsorted(strikes, start + margin, side="right")
+    return np.maximum(inside, 0)
 
 
 def _cyclic_boundaries(own: np.ndarray, other: np.ndarray, frame_count: int) -> np.ndarray:
@@ -134,17 +128,13 @@ def _longest_boundaries(own: np.ndarray, other: np.ndarray, max_frames: float) -
     foot took no step, with two it stepped twice while this foot slid or its step went
     unseen.
     """
-    best: list[float] = []
-    run: list[float] = []
-    for start, stop in zip(own[:-1], own[1:]):
-        whole = stop - start <= max_frames and _steps_between(other, start, stop) == 1
-        if whole:
-            run = (run or [float(start)]) + [float(stop)]
-            if len(run) > len(best):
-                best = run
-        else:
-            run = []
-    return np.array(best)
+    starts, stops = own[:-1], own[1:]
+    whole = (stops - starts <= max_frames) & (_steps_between(other, starts, stops) == 1)
+    runs = true_runs(whole)  # runs of whole cycles, as index ranges into the strikes
+    if not runs:
+        return np.zeros(0)
+    first, stop = max(runs, key=lambda run: run[1] - run[0])  # the first of the longest
+    return own[first:stop + 1].astype(float)
 
 
 def gait_contacts(clip: Clip, up: str = "y", feet: Sequence[Foot] | None = None) -> np.ndarray:
