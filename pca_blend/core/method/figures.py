@@ -17,19 +17,23 @@ from .spaces import Poses
 def mean_geodesic_deg(poses_x: Poses, poses_y: Poses) -> float:
     """Mean angle (degrees) between two poses' rotations, over the joints with three rotation
     channels and the frames."""
-    if poses_x.rotations.shape[1] == 0:
+    return _mean_geodesic_deg(poses_x.rotations, poses_y.rotations)
+
+
+def _mean_geodesic_deg(rotations_x: np.ndarray, rotations_y: np.ndarray) -> float:
+    if rotations_x.shape[1] == 0:
         return 0.0
-    return float(np.degrees(geodesic_angle(poses_x.rotations, poses_y.rotations).mean()))
+    return float(np.degrees(geodesic_angle(rotations_x, rotations_y).mean()))
 
 
 def _rms_deg(difference: np.ndarray) -> float:
     return float(np.degrees(np.sqrt(np.mean(difference**2))))
 
 
-def _distances(poses: Poses, a_on_base: Poses, b_on_base: Poses) -> dict:
+def _distances(rotations: np.ndarray, a_on_base: np.ndarray, b_on_base: np.ndarray) -> dict:
     return {
-        "geodesic_to_a_deg": mean_geodesic_deg(poses, a_on_base),
-        "geodesic_to_b_deg": mean_geodesic_deg(poses, b_on_base),
+        "geodesic_to_a_deg": _mean_geodesic_deg(rotations, a_on_base),
+        "geodesic_to_b_deg": _mean_geodesic_deg(rotations, b_on_base),
     }
 
 
@@ -38,17 +42,16 @@ def _skate(clip: Clip, contacts, feet, up: str, exclude=None) -> dict:
     return {"leg_lengths_per_s": float(skate.leg_lengths_per_second), "units_per_s": float(skate.units_per_second)}
 
 
-def _pops(poses: Poses, a_on_base: Poses, b_on_base: Poses, pair) -> dict:
+def _pops(rotations: np.ndarray, a_on_base: np.ndarray, b_on_base: np.ndarray, pair) -> dict:
     """Frames where a joint turns far faster than either input does (`checks.find_pops`)."""
-    pops = find_pops(poses.rotations, a_on_base.rotations, b_on_base.rotations, pair.base_clip.frame_time,
-                     list(pair.layout.joints))
+    pops = find_pops(rotations, a_on_base, b_on_base, pair.base_clip.frame_time, list(pair.layout.joints))
     return pops.to_dict()
 
 
-def _hinges(poses: Poses, pair, inputs, axes) -> dict:
+def _hinges(rotations: np.ndarray, pair, inputs, axes) -> dict:
     """How far the result bends each hinge joint (knees, elbows: joints whose inputs turn
     mainly about one axis) beyond the range both inputs span, over all their frames."""
-    hinges = hinge_excess(poses.rotations, *inputs, list(pair.layout.joints), axes)
+    hinges = hinge_excess(rotations, *inputs, list(pair.layout.joints), axes)
     worst = hinges.worst
     return {
         "joints": hinges.joints,
@@ -63,14 +66,15 @@ def blend_figures(result: BlendResult) -> dict:
     and what the clean-up did; the blend before clean-up ("raw") side by side."""
     pair = result.pair
     space = pair.space
-    a_on_base, b_on_base = space.decode(pair.a_on_base), space.decode(pair.b_on_base)
-    raw_poses = space.decode(result.rows)
-    final_poses = raw_poses if result.clip is result.raw_clip else analysed_poses(pair, result.clip)
-    inputs = (space.decode(pair.a_all).rotations, space.decode(pair.b_all).rotations)  # every frame of A and B
+    # Rotations only: no figure reads the Euler channels, which cost more than the rotations.
+    a_on_base, b_on_base = space.decode_rotations(pair.a_on_base), space.decode_rotations(pair.b_on_base)
+    raw_poses = space.decode_rotations(result.rows)
+    final_poses = raw_poses if result.clip is result.raw_clip else analysed_poses(pair, result.clip).rotations
+    inputs = (space.decode_rotations(pair.a_all), space.decode_rotations(pair.b_all))  # every frame of A and B
     axes = hinge_axes(*inputs, list(pair.layout.joints))
     figures = {
         **_distances(final_poses, a_on_base, b_on_base),
-        "geodesic_a_to_b_deg": mean_geodesic_deg(a_on_base, b_on_base),
+        "geodesic_a_to_b_deg": _mean_geodesic_deg(a_on_base, b_on_base),
         # The raw blend's distances in the space the PCA works in (root mean square of the rows).
         "space_rms_to_a_deg": _rms_deg(result.rows - pair.a_on_base),
         "space_rms_to_b_deg": _rms_deg(result.rows - pair.b_on_base),

@@ -152,6 +152,10 @@ class EulerSpace:
     def decode(self, rows: np.ndarray) -> Poses:
         return poses_from_angles(self.layout, rows)
 
+    def decode_rotations(self, rows: np.ndarray) -> np.ndarray:
+        """(F, J3, 3, 3) the rotations of `decode`, without its Euler channels."""
+        return poses_from_angles(self.layout, rows).rotations
+
     def coordinate_labels(self) -> tuple[str, ...]:
         return self.layout.labels
 
@@ -185,10 +189,16 @@ class TangentSpace:
         rows[:, self.layout.triple_columns] = so3.log(relative)
         return rows
 
+    def decode_rotations(self, rows: np.ndarray) -> np.ndarray:
+        """(F, J3, 3, 3) the rotations R̄ exp(v) of `decode`, without its Euler channels (the
+        figures need no more, and the channels cost more than the rotations)."""
+        rows = np.asarray(rows, dtype=float)
+        return self.means[None] @ so3.exp(rows[:, self.layout.triple_columns])
+
     def decode(self, rows: np.ndarray) -> Poses:
         """Rotations R̄ exp(v); each joint's Euler channels continuous along time."""
         rows = np.asarray(rows, dtype=float)
-        rotations = self.means[None] @ so3.exp(rows[:, self.layout.triple_columns])
+        rotations = self.decode_rotations(rows)
         angles = np.array(rows, dtype=float)
         for order in set(self.layout.orders):
             joints = [j for j, o in enumerate(self.layout.orders) if o == order]
