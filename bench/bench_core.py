@@ -193,7 +193,9 @@ def child(task: str, arguments: list[str]) -> None:
         figures = measure_pca(int(arguments[0]), int(arguments[1]), arguments[2] == "old")
     else:
         figures = measure_dtw(int(arguments[0]), arguments[1] == "old")
-    figures["peak_bytes"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # kB on Linux
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    figures["peak_bytes"] = usage.ru_maxrss * 1024  # kB on Linux
+    figures["process_cpu_seconds"] = usage.ru_utime + usage.ru_stime  # the whole process, setup included
     print(json.dumps(figures))
 
 

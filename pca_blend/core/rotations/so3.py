@@ -19,6 +19,8 @@ _SMALL_ANGLE = 1e-4
 _NEAR_HALF_TURN = -0.99
 KARCHER_TOLERANCE = 1e-12  # METHOD.md: iterate until the step is below 1e-12 rad
 KARCHER_MAX_ITERATIONS = 200
+# Values (9 a rotation) per block of the Karcher mean's frames: a few MB, in the cache.
+_BLOCK_VALUES = 1 << 19
 
 
 def hat(vectors: np.ndarray) -> np.ndarray:
@@ -146,8 +148,13 @@ def karcher_mean(rotations: np.ndarray, *, tolerance: float = KARCHER_TOLERANCE,
     """
     rotations = np.asarray(rotations, dtype=float)
     mean = chordal_mean(rotations)
+    count = rotations.shape[0]
+    # Frames a block at a time: the relative rotations of a long clip are never held whole.
+    block = max(1, _BLOCK_VALUES // max(1, rotations[0].size))
     for _ in range(max_iterations):
-        step = log(np.swapaxes(mean, -1, -2)[None] @ rotations).mean(axis=0)
+        inverse = np.swapaxes(mean, -1, -2)[None]
+        step = sum(log(inverse @ rotations[start:start + block]).sum(axis=0)
+                   for start in range(0, count, block)) / count
         mean = nearest_rotation(mean @ exp(step))  # re-orthonormalised: rounding must not pile up
         if float(np.max(np.linalg.norm(step, axis=-1), initial=0.0)) < tolerance:
             break
