@@ -180,8 +180,7 @@ class TangentSpace:
     def fit(cls, layout: Layout, *poses: Poses) -> TangentSpace:
         """The space at the Karcher mean of each joint over all frames of ``poses`` (both
         clips' analysis frames)."""
-        rotations = np.concatenate([p.rotations for p in poses], axis=0)
-        return cls(layout, so3.karcher_mean(rotations))
+        return cls(layout, so3.karcher_mean([p.rotations for p in poses]))
 
     def encode(self, poses: Poses) -> np.ndarray:
         rows = np.array(poses.angles, dtype=float)

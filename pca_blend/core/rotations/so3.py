@@ -138,7 +138,8 @@ def chordal_mean(rotations: np.ndarray) -> np.ndarray:
 
 def karcher_mean(rotations: np.ndarray, *, tolerance: float = KARCHER_TOLERANCE,
                  max_iterations: int = KARCHER_MAX_ITERATIONS) -> np.ndarray:
-    """(..., 3, 3) the intrinsic (Karcher) mean of (N, ..., 3, 3) rotations over axis 0.
+    """(..., 3, 3) the intrinsic (Karcher) mean of (N, ..., 3, 3) rotations over axis 0 (or of
+    a list of such arrays, as if concatenated: two clips need no joint copy).
 
     Starts from the chordal mean and repeats ``M <- M exp(mean log(M^T R))`` until every step
     is below ``tolerance`` radians (METHOD.md, "Rotation spaces"). Rounding can keep a step a
@@ -146,15 +147,18 @@ def karcher_mean(rotations: np.ndarray, *, tolerance: float = KARCHER_TOLERANCE,
     loop ends after ``max_iterations`` in any case (rotations spread over half turns from
     every candidate have no unique mean, and any of them serves as a reference).
     """
-    rotations = np.asarray(rotations, dtype=float)
-    mean = chordal_mean(rotations)
-    count = rotations.shape[0]
+    parts = [np.asarray(part, dtype=float) for part in rotations] if isinstance(rotations, (list, tuple)) \
+        else [np.asarray(rotations, dtype=float)]
+    count = sum(part.shape[0] for part in parts)
+    if not parts or parts[0].ndim < 3 or count == 0:
+        raise PcaBlendError(f"a mean needs rotations of shape (N >= 1, ..., 3, 3), got {[p.shape for p in parts]}")
+    mean = nearest_rotation(sum(part.sum(axis=0) for part in parts))  # the chordal mean
     # Frames a block at a time: the relative rotations of a long clip are never held whole.
-    block = max(1, _BLOCK_VALUES // max(1, rotations[0].size))
+    block = max(1, _BLOCK_VALUES // max(1, parts[0][0].size))
     for _ in range(max_iterations):
         inverse = np.swapaxes(mean, -1, -2)[None]
-        step = sum(log(inverse @ rotations[start:start + block]).sum(axis=0)
-                   for start in range(0, count, block)) / count
+        step = sum(log(inverse @ part[start:start + block]).sum(axis=0)
+                   for part in parts for start in range(0, part.shape[0], block)) / count
         mean = nearest_rotation(mean @ exp(step))  # re-orthonormalised: rounding must not pile up
         if float(np.max(np.linalg.norm(step, axis=-1), initial=0.0)) < tolerance:
             break
@@ -188,7 +192,12 @@ def sample_rotations(rotations: np.ndarray, positions: np.ndarray, *, cyclic: bo
         low = np.floor(positions).astype(int)
         high = np.minimum(low + 1, frame_count - 1)
     weight = (positions - low).reshape((-1,) + (1,) * (rotations.ndim - 3))
-    return slerp(rotations[low], rotations[high], weight)
+    result = np.empty((positions.shape[0],) + rotations.shape[1:])
+    block = max(1, _BLOCK_VALUES // max(1, rotations[0].size))  # a block at a time: no clip-long temporaries
+    for start in range(0, positions.shape[0], block):
+        part = slice(start, start + block)
+        result[part] = slerp(rotations[low[part]], rotations[high[part]], weight[part])
+    return result
 
 
 def to_quaternions(rotations: np.ndarray) -> np.ndarray:
