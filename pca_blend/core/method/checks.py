@@ -135,18 +135,19 @@ def hinge_axes(a: np.ndarray, b: np.ndarray, joint_names: list[str]) -> list[Hin
     on the joint's frame (a bone roll conjugates every rotation and gives the same ones).
     """
     joint_count = len(joint_names)
-    both = np.concatenate([_check_rotations(a, "A", joint_count), _check_rotations(b, "B", joint_count)])
-    if both.shape[0] == 0:
+    a, b = _check_rotations(a, "A", joint_count), _check_rotations(b, "B", joint_count)
+    if a.shape[0] + b.shape[0] == 0:
         raise PcaBlendError("hinge axes need at least one frame of the inputs")
-    means = karcher_mean(both)
-    vectors = log(np.swapaxes(means, -1, -2)[None] @ both)  # (F, J, 3)
+    means = karcher_mean([a, b])
     found = []
-    for j, name in enumerate(joint_names):
-        spread = vectors[:, j].T @ vectors[:, j] / len(vectors)
+    for j, name in enumerate(joint_names):  # a joint at a time: both clips' frames are never copied whole
+        relative = np.swapaxes(means[j], -1, -2) @ np.concatenate([a[:, j], b[:, j]])
+        vectors = log(relative)  # (F, 3)
+        spread = vectors.T @ vectors / len(vectors)
         eigenvalues, eigenvectors = np.linalg.eigh(spread)
         total = float(eigenvalues.sum())
         axis = eigenvectors[:, -1]
-        bend = np.degrees(twist_angle(np.swapaxes(means[j], -1, -2) @ both[:, j], axis))
+        bend = np.degrees(twist_angle(relative, axis))
         if bend.max() < -bend.min():
             axis, bend = -axis, -bend
         share = float(eigenvalues[-1]) / total if total > 0.0 else 0.0
