@@ -2,7 +2,8 @@
 
 Poses are compared through ``pose_features`` (cos and sin of every angle, so a 2*pi wrap
 changes nothing). ``dtw_path`` finds the cheapest monotone path from the first pair of frames
-to the last whose every step has a slope in [1/s, s], s = floor(max_slope): the steps are
+to the last whose every step has a slope in [1/s, s], s = floor(max_slope), optionally
+within a band of fixed width around the diagonal (linear in the frames): the steps are
 (1, k) and (k, 1) for k = 1..s, weighted symmetrically (Sakoe & Chiba 1978: a step (a, b)
 costs 2 d at its first cell and d at each further cell, a + b in all, so no path is favoured
 for its shape). The path is then read as a fractional position in the other clip for every
@@ -148,8 +149,8 @@ def warp_times(
     each other, so the search grows linearly with the clips' length.
 
     The path is accurate to about half a step of the common rate, so the default cap is the
-    CMU rate of 120 Hz (at 60 Hz a 120 fps clip would be off by a frame); it bounds the
-    search for very long clips (a 10,000 by 10,000 frame warp takes under 2 s).
+    CMU rate of 120 Hz (at 60 Hz a 120 fps clip would be off by a frame). With the band the
+    search grows linearly with the clips' length (README, "Core at scale").
     """
     reference_times = _check_times(reference_times, reference_features, "reference")
     other_times = _check_times(other_times, other_features, "other")
