@@ -238,6 +238,19 @@ def test_bad_clean_up_settings_are_bad_input(samples, tmp_path, flag, value, mes
     assert_bad_input(result, tmp_path, message)
 
 
+@pytest.mark.parametrize("value", ["0", "-1", "nan", "inf"])
+def test_a_dtw_band_that_is_no_positive_number_of_seconds_is_bad_input(samples, tmp_path, value):
+    result = run_command(full_args(samples, tmp_path, "--align", "dtw", f"--dtw-band={value}"), tmp_path)
+    assert_bad_input(result, tmp_path, "--dtw-band must be a finite number of seconds above 0")
+
+
+def test_the_dtw_band_reaches_the_time_warp_and_the_report(samples, tmp_path):
+    result = run_command(full_args(samples, tmp_path, "--align", "dtw", "--dtw-band", "0.3"), tmp_path)
+    assert result.returncode == 0, result.stderr
+    align = json.loads(outputs(tmp_path)[1].read_text())["align"]
+    assert align["mode"] == "dtw" and align["dtw_band_seconds"] == 0.3
+
+
 def test_an_existing_preview_is_refused_without_force(samples, tmp_path):
     preview = tmp_path / "preview.svg"
     preview.write_text("mine")
