@@ -2,7 +2,11 @@
 
 import sys
 
-from .core.io import interrupts
+from .threads import one_blas_thread
+
+one_blas_thread()  # before numpy loads (threads.py says why)
+
+from .core.io import interrupts  # noqa: E402
 
 # Before numpy and bpy load (seconds): a Ctrl-C even then ends with one line, not a traceback.
 interrupts.install()

@@ -9,6 +9,9 @@ import sys
 
 if __name__ == "__main__":
     sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    from pca_blend.threads import one_blas_thread
+
+    one_blas_thread()  # before numpy loads (threads.py says why)
     from pca_blend.core.io import interrupts
 
     interrupts.install()  # before numpy loads: a Ctrl-C even then ends with one line
