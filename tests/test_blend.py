@@ -44,6 +44,25 @@ def test_the_result_keeps_the_base_clips_timeline_root_path_and_hierarchy():
     assert result.name == "a+b eq11 n=3"
 
 
+def test_eq9s_name_has_no_n_since_n_plays_no_part_in_it():
+    a, b = walk(120, 1, name="a"), walk(90, 2, name="b")
+    assert blend_clips(a, b, BlendSettings(recipe="eq9", n_components=3)).name == "a+b eq9"
+    assert blend_clips(a, b, BlendSettings(recipe="eq10", n_components=3)).name == "a+b eq10 n=3"
+
+
+def test_a_custom_recipe_is_named_by_its_formula_shortened():
+    from pca_blend.core.method.blend import RECIPE_NAME_CHARACTERS
+
+    a, b = walk(120, 1, name="a"), walk(90, 2, name="b")
+    assert blend_clips(a, b, BlendSettings(recipe="0.5*(A + B)", n_components=3)).name == "a+b 0.5*A+0.5*B"
+    assert blend_clips(a, b, BlendSettings(recipe="A.top + 0.25 * B.rest - mean",
+                                           n_components=2)).name == "a+b A.top+0.25*B.rest-mean n=2"
+    long = "0.125*A.top + 0.25*A.rest + 0.375*B.top + 0.5*B.rest - 0.75*mean"
+    name = blend_clips(a, b, BlendSettings(recipe=long, n_components=2)).name
+    label = name.removeprefix("a+b ").removesuffix(" n=2")
+    assert len(label) == RECIPE_NAME_CHARACTERS and label.endswith("…") and label.startswith("0.125*A.top+0.25*A.rest+")
+
+
 def test_base_a_keeps_clip_as_timeline_instead():
     a, b = walk(120, 1, name="a"), walk(90, 2, name="b")
     result = blend_clips(a, b, BlendSettings(base="a", n_components=2))

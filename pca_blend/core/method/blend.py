@@ -88,9 +88,30 @@ def blend_rows(pair: PreparedPair, analysis: Analysis, recipe: Recipe, n_compone
     return evaluate_recipe(recipe, analysis, pair.a_on_base, pair.b_on_base, n_components)
 
 
+RECIPE_NAME_CHARACTERS = 32  # of a custom recipe's formula in a result's name
+
+
+def recipe_label(recipe: Recipe) -> str:
+    """A preset's id, or a custom recipe's formula without spaces, shortened to at most
+    RECIPE_NAME_CHARACTERS ('…' marks a cut)."""
+    if recipe.name != "custom":
+        return recipe.name
+    formula = recipe.formula().replace(" ", "")
+    if len(formula) <= RECIPE_NAME_CHARACTERS:
+        return formula
+    return formula[:RECIPE_NAME_CHARACTERS - 1] + "…"
+
+
+def uses_n(recipe: Recipe) -> bool:
+    """Does n change the recipe's blend? Only through a top or rest term (eq9, A + B, has none)."""
+    return any(term.endswith((".top", ".rest")) for term in recipe.terms)
+
+
 def result_name(clip_a: Clip, clip_b: Clip, recipe: Recipe, n_components: int) -> str:
-    """E.g. 'walk_a+walk_b eq11 n=5': the inputs, the recipe and n."""
-    return f"{clip_a.name}+{clip_b.name} {recipe.name} n={n_components}"
+    """E.g. 'walk_a+walk_b eq11 n=5': the inputs, the recipe (a custom one by its formula) and
+    n where n plays a part ('walk_a+walk_b eq9', 'walk_a+walk_b 0.5*A+0.5*B')."""
+    name = f"{clip_a.name}+{clip_b.name} {recipe_label(recipe)}"
+    return f"{name} n={n_components}" if uses_n(recipe) else name
 
 
 def blend_clips(clip_a: Clip, clip_b: Clip, settings: BlendSettings = BlendSettings(), *,
