@@ -143,14 +143,46 @@ def test_a_bad_custom_recipe_is_reported_and_bakes_nothing(imported, bpy_module)
     assert _datablocks(bpy_module) == before
 
 
-def test_n_beyond_k_is_reported(imported, bpy_module):
-    bpy_module.ops.pca_blend.analyze()
+def test_n_beyond_k_is_refused_before_the_analysis(imported, bpy_module, monkeypatch):
+    from pca_blend.blender import live_cache
+
     imported.pick_n_by_sigma = False
     imported.n_components = 61
     before = _datablocks(bpy_module)
-    with pytest.raises(RuntimeError, match="between 0 and K=60"):
+    live_cache.clear()
+    monkeypatch.setattr(live_cache, "prepare_pair", lambda *a, **k: pytest.fail("paired before the check"))
+    with pytest.raises(RuntimeError, match="n = 61 is more than K = 60"):
         bpy_module.ops.pca_blend.bake()
     assert _datablocks(bpy_module) == before
+
+
+def test_once_analysed_n_is_limited_to_k(imported, bpy_module):
+    from pca_blend.blender import compat, live
+
+    imported.pick_n_by_sigma = False
+    imported.n_components = 61
+    bpy_module.ops.pca_blend.analyze()
+    assert imported.n_components == 60 and properties.effective_n(imported) == 60
+    imported.n_components = 75  # dragged past K in the panel: the message bus keeps it at K
+    assert properties.n_is_limited(imported)
+    live.notify()
+    assert imported.n_components == 60 and not properties.n_is_limited(imported)
+    assert bpy_module.ops.pca_blend.bake() == {'FINISHED'}
+    assert compat.assigned_action(imported.result).name == "walk_a+walk_b eq11 n=60"
+
+
+def test_after_analyze_the_stored_n_is_the_one_sigma_picked(imported, bpy_module):
+    from pca_blend.blender import live
+
+    imported.pick_n_by_sigma, imported.n_components, imported.sigma_target = True, 40, 0.8
+    bpy_module.ops.pca_blend.analyze()
+    picked = properties.effective_n(imported)
+    assert picked != 40 and imported.n_components == picked  # one truth: what the panel shows is kept
+    imported.sigma_target = 0.99
+    live.notify()  # what the message bus calls
+    assert imported.n_components == properties.effective_n(imported) > picked
+    imported.pick_n_by_sigma = False  # switching to n by hand starts from σ's pick
+    assert properties.effective_n(imported) == imported.n_components
 
 
 def test_export_writes_the_inputs_layout_and_keeps_edits_made_after_the_bake(imported, bpy_module, tmp_path,

@@ -243,6 +243,25 @@ def _write_curves(make: compat.FCurveMaker, curves: list[CurveValues], frames: n
         curve.update()
 
 
+def _rewrite_curves(action: bpy.types.Action, slot, curves: list[CurveValues], frames: np.ndarray) -> bool:
+    """Overwrite the keys of the action's curves for the slot with `curves` where the action
+    has exactly those curves, each with one key per frame (a re-bake of the same layout and
+    length: Live); False, and nothing changed, otherwise."""
+    existing = {(curve.data_path, curve.array_index): curve for curve in compat.action_fcurves(action, slot)}
+    if existing.keys() != {(path, index) for path, index, _, _ in curves}:
+        return False
+    if any(len(curve.keyframe_points) != frames.size for curve in existing.values()):
+        return False
+    co = np.empty(2 * frames.size, dtype=np.float32)
+    co[0::2] = frames
+    for data_path, index, _, values in curves:
+        curve = existing[(data_path, index)]
+        co[1::2] = values
+        curve.keyframe_points.foreach_set("co", co)
+        curve.update()  # handles follow the new values
+    return True
+
+
 def _joints_to_key(clip: Clip, bones: Iterable[str] | None) -> list[int]:
     names = None if bones is None else set(bones)
     return [i for i, joint in enumerate(clip.skeleton.joints) if names is None or joint.name in names]
@@ -250,7 +269,7 @@ def _joints_to_key(clip: Clip, bones: Iterable[str] | None) -> list[int]:
 
 def write_action(obj: bpy.types.Object, clip: Clip, action: bpy.types.Action, slot=None, *,
                  frames: np.ndarray | None = None, first_frame: float = 1.0, bones: Iterable[str] | None = None,
-                 scene: bpy.types.Scene | None = None):
+                 scene: bpy.types.Scene | None = None, in_place: bool = False):
     """Key the clip into `action` for the armature, each bone in its own rotation mode; returns
     the slot written (None on 4.2).
 
@@ -259,7 +278,9 @@ def write_action(obj: bpy.types.Object, clip: Clip, action: bpy.types.Action, sl
     as they are. Keys go on `frames`, by default one per clip frame from `first_frame` at the
     clip's frame time on this armature's timeline (`rigs.seconds_per_frame`). `bones` limits
     the keyed bones (default: every joint of the clip); curves the action already has on the
-    keyed properties are replaced.
+    keyed properties are replaced. With `in_place`, an action with exactly the curves the clip
+    keys, each as long as `frames`, has its key values overwritten (no curve is made, its
+    interpolation and groups kept); any other is emptied for the slot and keyed anew.
     """
     scene = scene or bpy.context.scene
     if frames is None:
@@ -269,6 +290,10 @@ def write_action(obj: bpy.types.Object, clip: Clip, action: bpy.types.Action, sl
         raise PcaBlendError(f"{frames.size} key frames given for a clip of {clip.frame_count} frames")
     curves = _joint_curves(obj, clip, _joints_to_key(clip, bones))  # all the maths before any key changes
     slot = compat.ensure_slot(obj, action) if slot is None else slot
+    if in_place:
+        if _rewrite_curves(action, slot, curves, frames):
+            return slot
+        compat.remove_fcurves(action, slot)  # every curve, so joints keyed before and not now go too
     compat.remove_fcurves(action, slot, {path for path, _, _, _ in curves})
     _write_curves(compat.curve_maker(action, slot), curves, frames)
     return slot
@@ -282,7 +307,8 @@ def write_clip(obj: bpy.types.Object, clip: Clip, action_name: str, first_frame:
     Keys go on every frame from `first_frame`, or, with `frame_seconds` (what one frame of the
     armature's timeline lasts, e.g. the scene's), every ``clip.frame_time / frame_seconds``
     frames, so that the action plays at the clip's rate there. With `in_place`, the armature's
-    own action is emptied and keyed again (and renamed), so re-baking piles up no actions.
+    own action is keyed again (and renamed), so re-baking piles up no actions: its keys
+    overwritten where it has the same curves and key count, else emptied and keyed anew.
     Each bone is keyed in its own rotation mode.
     """
     step = 1.0 if frame_seconds is None else clip.frame_time / frame_seconds
@@ -291,9 +317,11 @@ def write_clip(obj: bpy.types.Object, clip: Clip, action_name: str, first_frame:
     action = compat.assigned_action(obj) if in_place else None
     if action is None:
         action = compat.assign_new_action(obj, action_name)
+        _write_curves(compat.fcurve_maker(obj), curves, frames)
     else:
-        compat.clear_fcurves(obj)
+        if not _rewrite_curves(action, compat.assigned_slot(obj), curves, frames):
+            compat.clear_fcurves(obj)
+            _write_curves(compat.fcurve_maker(obj), curves, frames)
         action.name = action_name
-    _write_curves(compat.fcurve_maker(obj), curves, frames)
     store_skeleton(obj, clip, frame_seconds)
     return action

@@ -4,6 +4,11 @@ Blender's message bus tells of property changes made in the UI. Property update 
 would be the obvious way, but under the bpy 4.2 module any Python function attached to a
 PropertyGroup crashes Python at exit (see properties.py). Subscriptions are dropped when a
 file loads, so a load handler makes them again.
+
+A slider dragged with Live on changes its property many times a second; the notification
+only marks the result dirty and starts a timer (unless one is waiting), and the timer
+re-bakes once with the values as they are then: the last value wins, nothing queues up.
+The re-bake reuses what did not change (`live_cache`) and overwrites the keys in place.
 """
 
 from __future__ import annotations
@@ -13,6 +18,7 @@ from bpy.app.handlers import persistent
 
 from ..core.errors import PcaBlendError
 from ..core.io.messages import quote
+from . import properties
 
 # The settings whose change re-bakes a live result.
 LIVE_PROPERTIES = (
@@ -51,8 +57,36 @@ def rebake_if_live(context=None) -> bool:
     return True
 
 
-def _notify(*_args) -> None:
-    rebake_if_live()
+REBAKE_DELAY = 0.02  # seconds: changes within it (a slider's drag) make one re-bake
+_pending = False  # a change waits for the timer
+
+
+def notify(*_args) -> None:
+    """What the message bus calls on a change: keep one n (σ's pick, at most K), and with Live
+    on mark the result dirty and start the re-bake's timer, once."""
+    global _pending
+    settings = getattr(getattr(bpy.context, "scene", None), "pca_blend", None)
+    if settings is None:
+        return
+    properties.sync_n(settings)
+    if not settings.live:
+        return
+    _pending = True
+    if not bpy.app.timers.is_registered(run_pending):
+        bpy.app.timers.register(run_pending, first_interval=REBAKE_DELAY)
+
+
+def run_pending() -> None:
+    """The timer: one re-bake for every change since the last (returns None: runs once)."""
+    global _pending
+    if _pending:
+        _pending = False
+        rebake_if_live()
+    return None
+
+
+def is_pending() -> bool:
+    return _pending
 
 
 def subscribe() -> None:
@@ -60,7 +94,7 @@ def subscribe() -> None:
 
     bpy.msgbus.clear_by_owner(_OWNER)
     for name in LIVE_PROPERTIES:
-        bpy.msgbus.subscribe_rna(key=(PCABLEND_PG_settings, name), owner=_OWNER, args=(), notify=_notify)
+        bpy.msgbus.subscribe_rna(key=(PCABLEND_PG_settings, name), owner=_OWNER, args=(), notify=notify)
 
 
 @persistent
@@ -78,3 +112,5 @@ def unregister() -> None:
     if _subscribe_after_load in bpy.app.handlers.load_post:
         bpy.app.handlers.load_post.remove(_subscribe_after_load)
     bpy.msgbus.clear_by_owner(_OWNER)
+    if bpy.app.timers.is_registered(run_pending):
+        bpy.app.timers.unregister(run_pending)

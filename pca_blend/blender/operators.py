@@ -51,10 +51,13 @@ def _result_ready(cls, context) -> bool:
 
 
 class _Progress:
-    """Blender's progress API as a core progress callback."""
+    """Blender's progress API as a core progress callback, with the stage in the status bar."""
 
-    def __init__(self, context):
+    def __init__(self, context, label: str = "PCA Blend", cancel_hint: bool = False):
         self.window_manager = context.window_manager
+        self.workspace = getattr(context, "workspace", None)
+        self.label = label
+        self.hint = "  (Esc to cancel)" if cancel_hint else ""
 
     def __enter__(self):
         self.window_manager.progress_begin(0, 100)
@@ -62,33 +65,101 @@ class _Progress:
 
     def __call__(self, fraction: float, text: str) -> None:
         self.window_manager.progress_update(int(100 * fraction))
+        if self.workspace is not None:
+            self.workspace.status_text_set(f"{self.label}: {text}, {int(100 * fraction)}%{self.hint}")
 
     def __exit__(self, *exc):
         self.window_manager.progress_end()
+        if self.workspace is not None:
+            self.workspace.status_text_set(None)
         return False
 
 
+def _error_text(error: Exception) -> str:
+    """What the user is told of a failure (at most 300 characters, as in the batch command)."""
+    if isinstance(error, PcaBlendError):
+        return cut_message(str(error))
+    if isinstance(error, OSError):
+        reason = error.strerror or str(error) or type(error).__name__
+        return cut_message(f"{quote(error.filename)}: {reason}" if error.filename else reason)
+    traceback.print_exc()  # a bug of ours: a report in the UI, the traceback on the console
+    return cut_message(f"PCA Blend failed unexpectedly ({type(error).__name__}: {error}); please report this")
+
+
 def _run(operator, context, work) -> set[str]:
-    """Run `work(progress)`; bad input becomes an error report (at most 300 characters, as in
-    the batch command) instead of a traceback."""
+    """Run `work(progress)`; bad input becomes an error report instead of a traceback."""
     try:
         with _Progress(context) as progress:
             message = work(progress)
-    except PcaBlendError as error:
-        operator.report({'ERROR'}, cut_message(str(error)))
-        return {'CANCELLED'}
-    except OSError as error:
-        reason = error.strerror or str(error) or type(error).__name__
-        operator.report({'ERROR'}, cut_message(f"{quote(error.filename)}: {reason}" if error.filename else reason))
-        return {'CANCELLED'}
-    except Exception as error:  # a bug of ours: a report in the UI, the traceback on the console
-        traceback.print_exc()
-        operator.report({'ERROR'}, cut_message(f"PCA Blend failed unexpectedly ({type(error).__name__}: {error}); "
-                                               "please report this"))
+    except Exception as error:
+        operator.report({'ERROR'}, _error_text(error))
         return {'CANCELLED'}
     if message:
         operator.report({'INFO'}, message)
     return {'FINISHED'}
+
+
+class _Stepped:
+    """An operator whose work is steps (`modal`): `execute` runs them to the end at once (scripts,
+    background mode), `invoke` from a window runs them a timer tick at a time, the stage in
+    the status bar, Esc cancelling with nothing left behind. Subclasses give `steps(context)`
+    and `finished(context, value) -> message`."""
+
+    def execute(self, context):
+        from . import modal
+
+        return _run(self, context, lambda progress: self.finished(
+            context, modal.run_to_end(self.steps(context), progress)))
+
+    def invoke(self, context, event):
+        from . import modal
+
+        if bpy.app.background or context.window is None:
+            return self.execute(context)
+        try:
+            steps = self.steps(context)
+        except Exception as error:
+            self.report({'ERROR'}, _error_text(error))
+            return {'CANCELLED'}
+        self._progress = _Progress(context, self.bl_label, cancel_hint=True).__enter__()
+        self._runner = modal.StepRunner(steps, self._progress)
+        self._timer = context.window_manager.event_timer_add(0.01, window=context.window)
+        context.window_manager.modal_handler_add(self)
+        return {'RUNNING_MODAL'}
+
+    def modal(self, context, event):
+        from . import modal
+
+        if event.type in modal.VIEW_EVENTS:
+            return {'PASS_THROUGH'}
+        try:
+            state = self._runner.handle(event.type)
+        except Exception as error:
+            self._end(context)
+            self.report({'ERROR'}, _error_text(error))
+            return {'CANCELLED'}
+        if state == modal.RUNNING:
+            return {'RUNNING_MODAL'}
+        self._end(context)
+        if state == modal.CANCELLED:
+            self.report({'WARNING'}, f"{self.bl_label} cancelled: nothing was changed")
+            return {'CANCELLED'}
+        try:
+            message = self.finished(context, self._runner.value)
+        except Exception as error:
+            self.report({'ERROR'}, _error_text(error))
+            return {'CANCELLED'}
+        if message:
+            self.report({'INFO'}, message)
+        return {'FINISHED'}
+
+    def cancel(self, context):  # Blender ends the modal run (a file loads, the window closes)
+        self._runner.cancel()
+        self._end(context)
+
+    def _end(self, context):
+        context.window_manager.event_timer_remove(self._timer)
+        self._progress.__exit__(None, None, None)
 
 
 def _report_warnings(operator, pair, notes=None) -> None:
@@ -100,7 +171,7 @@ def _report_warnings(operator, pair, notes=None) -> None:
                                   + ", ".join(pair.euler_repairs))
 
 
-class PCABLEND_OT_import_pair(bpy.types.Operator):
+class PCABLEND_OT_import_pair(_Stepped, bpy.types.Operator):
     """Import two BVH files with Blender's importer and use them as clips A and B"""
 
     bl_idname = "pca_blend.import_pair"
@@ -117,33 +188,36 @@ class PCABLEND_OT_import_pair(bpy.types.Operator):
             return False
         return True
 
-    def execute(self, context):
-        from . import pipeline
-
+    def _paths(self, context) -> tuple[str, str]:
         settings = _settings(context)
         # Each file is checked before it is read (pipeline.read_checked): a FIFO or a device
         # such as /dev/zero is refused from its status, never opened to wait or read for ever.
         path_a = bpy.path.abspath(self.filepath_a or settings.filepath_a)
         path_b = bpy.path.abspath(self.filepath_b or settings.filepath_b)
         if not path_a or not path_b:
-            self.report({'ERROR'}, "Choose the BVH files for A and B first")
-            return {'CANCELLED'}
+            raise PcaBlendError("Choose the BVH files for A and B first")
+        return path_a, path_b
 
-        def work(progress):
-            obj_a, obj_b = pipeline.import_bvh_pair(context, path_a, path_b, settings.base.lower(), progress)
-            settings.source_a, settings.source_b = obj_a, obj_b
-            settings.action_a = settings.action_b = None  # each plays its own file's action
-            settings.filepath_a, settings.filepath_b = path_a, path_b
-            settings.eigenvalues.clear()
-            settings.result = None  # a result of the previous pair is no result of this one
-            settings.result_action = None
-            settings.live_status = ""
-            return f"Imported A '{obj_a.name}' and B '{obj_b.name}'"
+    def steps(self, context):
+        from . import workflow
 
-        return _run(self, context, work)
+        path_a, path_b = self._paths(context)
+        return workflow.import_steps(context, path_a, path_b)
+
+    def finished(self, context, value):
+        settings = _settings(context)
+        obj_a, obj_b, path_a, path_b = value
+        settings.source_a, settings.source_b = obj_a, obj_b
+        settings.action_a = settings.action_b = None  # each plays its own file's action
+        settings.filepath_a, settings.filepath_b = path_a, path_b
+        settings.eigenvalues.clear()
+        settings.result = None  # a result of the previous pair is no result of this one
+        settings.result_action = None
+        settings.live_status = ""
+        return f"Imported A '{obj_a.name}' and B '{obj_b.name}'"
 
 
-class PCABLEND_OT_analyze(bpy.types.Operator):
+class PCABLEND_OT_analyze(_Stepped, bpy.types.Operator):
     """Fit the PCA to clips A and B and show how much of the motion n components explain"""
 
     bl_idname = "pca_blend.analyze"
@@ -154,24 +228,25 @@ class PCABLEND_OT_analyze(bpy.types.Operator):
     def poll(cls, context):
         return _sources_ready(cls, context)
 
-    def execute(self, context):
+    def steps(self, context):
         from . import workflow
 
+        return workflow.analysed_steps(_settings(context), context.scene)
+
+    def finished(self, context, value):
+        from . import workflow
+
+        analysed, _ = value
         settings = _settings(context)
-
-        def work(progress):
-            analysed = workflow.analyze_scene(settings, progress)
-            _report_warnings(self, analysed.pair, analysed.notes)
-            analysis = analysed.analysis
-            n = properties.effective_n(settings)
-            if n > analysis.channel_count:
-                return f"K = {analysis.channel_count}; n = {n} is more than K"
-            return f"K = {analysis.channel_count}; n = {n} reaches σ = {analysis.sigma_at(n):.4f}"
-
-        return _run(self, context, work)
+        workflow.store_analysis(settings, analysed.analysis)
+        properties.sync_n(settings)  # one n: the one σ picks, or the one given, at most K
+        _report_warnings(self, analysed.pair, analysed.notes)
+        analysis = analysed.analysis
+        n = properties.effective_n(settings)
+        return f"K = {analysis.channel_count}; n = {n} reaches σ = {analysis.sigma_at(n):.4f}"
 
 
-class PCABLEND_OT_bake(bpy.types.Operator):
+class PCABLEND_OT_bake(_Stepped, bpy.types.Operator):
     """Bake the chosen recipe: onto a new armature copied from the base clip's, or (Target) as a new action
     and NLA track of the base rig itself"""
 
@@ -183,22 +258,21 @@ class PCABLEND_OT_bake(bpy.types.Operator):
     def poll(cls, context):
         return _sources_ready(cls, context)
 
-    def execute(self, context):
+    def steps(self, context):
         from . import workflow
 
-        def work(progress):
-            baked = workflow.bake_scene(context, progress)
-            result = baked.result
-            _report_warnings(self, result.pair, baked.notes)
-            for other in context.view_layer.objects:
-                other.select_set(False)
-            baked.obj.select_set(True)
-            context.view_layer.objects.active = baked.obj
-            where = (f"onto {quote(baked.obj.name)} as action and NLA track {quote(baked.action.name)}"
-                     if _settings(context).result_action is not None else quote(baked.obj.name))
-            return f"Baked {where} (K = {result.analysis.channel_count}, σ = {result.sigma:.4f})"
+        return workflow.bake_steps(context)
 
-        return _run(self, context, work)
+    def finished(self, context, baked):
+        result = baked.result
+        _report_warnings(self, result.pair, baked.notes)
+        for other in context.view_layer.objects:
+            other.select_set(False)
+        baked.obj.select_set(True)
+        context.view_layer.objects.active = baked.obj
+        where = (f"onto {quote(baked.obj.name)} as action and NLA track {quote(baked.action.name)}"
+                 if _settings(context).result_action is not None else quote(baked.obj.name))
+        return f"Baked {where} (K = {result.analysis.channel_count}, σ = {result.sigma:.4f})"
 
 
 class PCABLEND_OT_export_bvh(bpy.types.Operator, ExportHelper):

@@ -158,13 +158,31 @@ def eigenvalue_list(settings: PCABLEND_PG_settings) -> list[float]:
 
 
 def effective_n(settings: PCABLEND_PG_settings) -> int | None:
-    """The n a bake uses: picked by the σ target, or given; None if it needs an analysis."""
-    if not settings.pick_n_by_sigma:
-        return settings.n_components
+    """The n a bake uses: picked by the σ target, or given, at most K once analysed (the
+    panel limits n to K); None if it needs an analysis."""
     eigenvalues = eigenvalue_list(settings)
+    if not settings.pick_n_by_sigma:
+        if eigenvalues and settings.analysis_key == current_analysis_key(settings):
+            return min(settings.n_components, len(eigenvalues))
+        return settings.n_components
     if not eigenvalues:
         return None
     return analysis.n_for_sigma_from_eigenvalues(eigenvalues, settings.sigma_target)
+
+
+def n_is_limited(settings: PCABLEND_PG_settings) -> bool:
+    """Is the n given more than K, so a bake uses K?"""
+    return not settings.pick_n_by_sigma and effective_n(settings) < settings.n_components
+
+
+def sync_n(settings: PCABLEND_PG_settings) -> bool:
+    """Keep one n: the stored n becomes the one a bake would use (σ's pick, or at most K);
+    True if it changed."""
+    n = effective_n(settings)
+    if n is None or n == settings.n_components:
+        return False
+    settings.n_components = n
+    return True
 
 
 def sigma_reached(settings: PCABLEND_PG_settings) -> float | None:

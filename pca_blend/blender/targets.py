@@ -162,8 +162,7 @@ def rekey(obj: bpy.types.Object, action: bpy.types.Action, base: Source, clip: C
     slot = compat.slot_for(obj, action)
     if compat.is_slotted() and slot is None:
         raise PcaBlendError(f"action {quote(action.name)} has no slot for armature {quote(obj.name)}")
-    compat.remove_fcurves(action, slot)  # every curve, so joints keyed before and not now go too
-    channels.write_action(obj, clip, action, slot, frames=frames)
+    channels.write_action(obj, clip, action, slot, frames=frames, in_place=True)
     action.name = name
     for track in tracks_playing(obj, action):
         if track.name == old_name:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Generator
 from dataclasses import dataclass
 
 import bpy
@@ -9,9 +10,11 @@ import bpy
 from ..core.errors import PcaBlendError
 from ..core.io.messages import quote
 from ..core.method.analysis import Analysis
-from ..core.method.blend import BlendResult, BlendSettings, blend_clips
+from ..core.method.blend import BlendResult, BlendSettings, choose_n_components, finish_blend
 from ..core.method.pair import PreparedPair
-from . import compat, pipeline, properties, rigs, targets
+from ..core.method.recipes import parse_recipe
+from ..core.motion.skeletons import check_same_layout
+from . import compat, live_cache, modal, pipeline, properties, rigs, targets
 from .sources import Source, SourceClips, read_sources
 
 
@@ -22,10 +25,33 @@ def blend_settings(settings) -> BlendSettings:
         recipe=properties.recipe_text(settings), base=settings.base.lower(),
         frame_count=settings.frame_count or None, align=settings.align, align_facing=settings.align_facing,
         space=settings.space, up=properties.up_axis(settings), feet=properties.feet_names(settings),
-        n_components=None if by_sigma else settings.n_components,
+        n_components=None if by_sigma else properties.effective_n(settings),
         sigma=settings.sigma_target if by_sigma else None,
         **properties.cleanup_settings(settings),
     )
+
+
+def import_steps(context, path_a: str, path_b: str):
+    """Steps: read and check both BVH files, then import each (`pipeline.import_bvh`); the
+    scene takes the base clip's frame rate and both clips' range. Returns (A's armature,
+    B's, path A, path B); stopped at a stage, it removes what it imported."""
+    import os
+
+    names = [quote(os.path.basename(path)) for path in (path_a, path_b)]
+    yield 0.0, f"read {names[0]}"
+    clip_a = pipeline.read_checked(path_a)
+    yield 0.1, f"read {names[1]}"
+    clip_b = pipeline.read_checked(path_b)
+    check_same_layout(clip_a, clip_b)
+    with pipeline.nothing_left_on_failure():
+        yield 0.2, f"import {names[0]}"
+        obj_a = pipeline.import_bvh(context, path_a, clip_a)
+        yield 0.6, f"import {names[1]}"
+        obj_b = pipeline.import_bvh(context, path_b, clip_b)
+    base = context.scene.pca_blend.base
+    pipeline.set_scene_timing(context.scene, clip_a if base == 'A' else clip_b,
+                              max(clip_a.frame_count, clip_b.frame_count))
+    return obj_a, obj_b, path_a, path_b
 
 
 def base_object(settings) -> bpy.types.Object:
@@ -89,33 +115,73 @@ class Analysed:
         return self.source_notes + self.pair.notes
 
 
-def analyze_scene(settings, progress=None) -> Analysed:
-    """Read both sources, pair them and fit the PCA; the eigenvalues are kept."""
-    from ..core.method.blend import analyze_pair
-    from ..core.method.pair import prepare_pair
+def _check_against_clips(chosen: BlendSettings, read: SourceClips) -> None:
+    """What the read clips allow of the request, before the long work: n at most K, a
+    smoothing cut-off below half the base clip's frame rate (the batch command's checks)."""
+    K = read.clip_a.skeleton.rotation_columns().size
+    if chosen.n_components is not None and chosen.n_components > K:
+        raise PcaBlendError(f"n = {chosen.n_components} is more than K = {K}, the number of rotation channels")
+    base_clip = read.clip_a if chosen.base == "a" else read.clip_b
+    nyquist = 0.5 / base_clip.frame_time
+    if chosen.smooth_hz is not None and chosen.smooth_hz >= nyquist:
+        raise PcaBlendError(f"the smoothing cut-off {chosen.smooth_hz:g} Hz must be below half the base clip's "
+                            f"frame rate ({nyquist:g} Hz for {base_clip.source or base_clip.name})")
 
-    progress = progress or (lambda fraction, text: None)
-    progress(0.1, "extract")
-    read = read_scene_sources(settings)
-    progress(0.5, "analyze")
+
+def analysed_steps(settings, scene=None, *, to_blend: bool = False
+                   ) -> Generator[tuple[float, str], None, tuple[Analysed, BlendSettings]]:
+    """Steps: read both sources, pair them and fit the PCA, each stage kept (`live_cache`) and
+    skipped while its inputs stay the same. `to_blend` checks what a blend needs (n, the
+    smoothing) before any long work."""
+    scene = scene or bpy.context.scene
     chosen = blend_settings(settings)
-    pair = prepare_pair(read.clip_a, read.clip_b, base=chosen.base, frame_count=chosen.frame_count,
-                        align=chosen.align, align_facing=chosen.align_facing, space=chosen.space, up=chosen.up,
-                        feet=chosen.feet, still_a=read.still_a, still_b=read.still_b)
-    analysis = analyze_pair(pair)
-    store_analysis(settings, analysis)
-    return Analysed(pair, analysis, read.notes)
+    parse_recipe(chosen.recipe)  # a bad recipe is found before anything is read
+    sources = scene_sources(settings)
+    key = live_cache.sources_key(sources, chosen.base, scene)
+    if not live_cache.has_read(key):
+        yield 0.05, "extract"
+    read = live_cache.read(key, lambda: read_sources(*sources, scene, base=chosen.base))
+    if to_blend:
+        _check_against_clips(chosen, read)
+    if not live_cache.has_pair(key, chosen):
+        yield 0.2, "pair"
+    pair = live_cache.prepared(key, read, chosen)
+    yield 0.5, "analyze"
+    analysis, _ = live_cache.fitted(pair)
+    return Analysed(pair, analysis, read.notes), chosen
+
+
+def analyze_steps(settings, scene=None) -> Generator[tuple[float, str], None, Analysed]:
+    """Read both sources, pair them and fit the PCA; the eigenvalues are kept, and n takes
+    what the σ target picks (the panel shows the n a bake uses, and keeps it)."""
+    analysed, _ = yield from analysed_steps(settings, scene)
+    store_analysis(settings, analysed.analysis)
+    settings.n_components = properties.effective_n(settings)
+    return analysed
+
+
+def analyze_scene(settings, progress=None) -> Analysed:
+    return modal.run_to_end(analyze_steps(settings), progress)
+
+
+def blend_steps(settings, scene=None) -> Generator[tuple[float, str], None, tuple[BlendResult, tuple[str, ...]]]:
+    """Steps of `analysed_steps`, then the blend as the settings say, cleaned up (only the
+    cleaned clip is made: `finish_blend` without the raw clip)."""
+    analysed, chosen = yield from analysed_steps(settings, scene, to_blend=True)
+    analysis = analysed.analysis
+    _, constants = live_cache.fitted(analysed.pair)
+    n = choose_n_components(analysis, chosen.n_components, chosen.sigma)
+    yield 0.6, "blend and clean up"
+    result = finish_blend(analysed.pair, analysis, parse_recipe(chosen.recipe), n, chosen.cleanup,
+                          constants=constants, keep_raw=False)
+    return result, analysed.source_notes
 
 
 def blend_scene(settings, progress=None) -> tuple[BlendResult, tuple[str, ...]]:
     """Read both sources and blend them as the settings say; the sources' notes too."""
-    progress = progress or (lambda fraction, text: None)
-    progress(0.05, "extract")
-    read = read_scene_sources(settings)
-    progress(0.3, "analyze and blend")
-    result = blend_clips(read.clip_a, read.clip_b, blend_settings(settings), still=(read.still_a, read.still_b))
+    result, notes = modal.run_to_end(blend_steps(settings), progress)
     store_analysis(settings, result.analysis)
-    return result, read.notes
+    return result, notes
 
 
 @dataclass(frozen=True)
@@ -155,9 +221,10 @@ def _rekeyable(settings, scene, sources: tuple[Source, Source]) -> bool:
             and compat.assigned_action(settings.result) not in source_actions)
 
 
-def bake_scene(context, progress=None, *, in_place: bool = False) -> Baked:
-    """Blend and bake as the Target says: onto a new armature, or onto the base rig; in place,
-    new keys on the last bake's own action (Live).
+def bake_steps(context, *, in_place: bool = False) -> Generator[tuple[float, str], None, Baked]:
+    """Steps of a blend and its bake as the Target says: onto a new armature, or onto the base
+    rig; in place, new keys on the last bake's own action (Live). The settings change only
+    once the bake is made, so a run stopped at a stage leaves them as they were.
 
     In place needs a bake of the current base and target that is no source's action; raises
     otherwise (Live then asks for a bake).
@@ -167,10 +234,8 @@ def bake_scene(context, progress=None, *, in_place: bool = False) -> Baked:
     base = base_source(settings, sources)
     if in_place and not _rekeyable(settings, context.scene, sources):
         raise PcaBlendError("bake a result for the current A, B, base and target first")
-    progress = progress or (lambda fraction, text: None)
-    result, notes = blend_scene(settings, progress)
-    settings.n_components = result.n_components
-    progress(0.6, "bake")
+    result, notes = yield from blend_steps(settings, context.scene)
+    yield 0.85, "bake"
     if in_place:
         action = result_action(settings)
         targets.rekey(settings.result, action, base, result.clip, result.clip.name)
@@ -184,8 +249,18 @@ def bake_scene(context, progress=None, *, in_place: bool = False) -> Baked:
         obj = targets.bake_new_armature(context, base, result.clip)
         settings.result, settings.result_action = obj, None
         baked = Baked(obj, compat.assigned_action(obj), result, notes)
+    if settings.analysis_key != properties.current_analysis_key(settings) or \
+            len(settings.eigenvalues) != result.analysis.channel_count:
+        store_analysis(settings, result.analysis)
+    if settings.n_components != result.n_components:
+        settings.n_components = result.n_components
     if rigs.has_stored_skeleton(base.obj):
         # A BVH pair's result plays at the base clip's frame rate; a rig's keeps its scene's.
         scene = context.scene
         pipeline.set_scene_timing(scene, result.clip, max(scene.frame_end, result.clip.frame_count))
     return baked
+
+
+def bake_scene(context, progress=None, *, in_place: bool = False) -> Baked:
+    """`bake_steps` run to the end."""
+    return modal.run_to_end(bake_steps(context, in_place=in_place), progress)

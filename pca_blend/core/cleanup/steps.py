@@ -56,9 +56,9 @@ class Cleanup:
     notes: tuple[str, ...] = field(default=())
 
 
-def clean_up(rows: np.ndarray, raw: Clip, space: RowsAndClips, base_clip: Clip, settings: CleanupSettings, *,
-             feet: tuple | None = None, contacts: np.ndarray | None = None, up: str = "y",
-             root: int | None = None) -> Cleanup:
+def clean_up(rows: np.ndarray, raw: Clip | None, space: RowsAndClips, base_clip: Clip, settings: CleanupSettings,
+             *, feet: tuple | None = None, contacts: np.ndarray | None = None, up: str = "y",
+             root: int | None = None, floor: np.ndarray | None = None) -> Cleanup:
     """Apply the clean-up that `settings` ask for to the blend (``rows`` made ``raw``).
 
     In order: joint limits, smoothing, the foot lock on the base clip's contacts, then the
@@ -66,7 +66,8 @@ def clean_up(rows: np.ndarray, raw: Clip, space: RowsAndClips, base_clip: Clip, 
     a knee or an ankle beyond what the inputs do; the lock gives way there). ``feet`` and
     ``contacts`` (F, feet) say where the base clip's feet stand (None: no feet, no lock);
     ``up`` and ``root`` (the motion root's joint index) which way the lock lowers the root, and
-    through which joint.
+    through which joint. ``raw`` may be None (made from ``rows`` if needed); ``floor`` is the
+    base's `ground_levels` of the feet, if known already.
     """
     clamp_held = clamp_again = jerk_before = jerk_after = None
     cleaned = rows
@@ -79,7 +80,7 @@ def clean_up(rows: np.ndarray, raw: Clip, space: RowsAndClips, base_clip: Clip, 
         jerk_before = mean_jerk(cleaned, frame_time)
         cleaned = lowpass(cleaned, frame_time, settings.smooth_hz)
         jerk_after = mean_jerk(cleaned, frame_time)
-    clip = raw if cleaned is rows else space.to_clip(cleaned, None)
+    clip = raw if cleaned is rows and raw is not None else space.to_clip(cleaned, None)
 
     lock = None
     notes = []
@@ -88,8 +89,8 @@ def clean_up(rows: np.ndarray, raw: Clip, space: RowsAndClips, base_clip: Clip, 
         from .footlock import lock_feet
 
         try:
-            lock = lock_feet(clip, contacts, feet, up=up, root=root, floor=ground_levels(base_clip, feet, up),
-                             base=base_clip)
+            floor = ground_levels(base_clip, feet, up) if floor is None else floor
+            lock = lock_feet(clip, contacts, feet, up=up, root=root, floor=floor, base=base_clip)
         except PcaBlendError as error:  # legs the IK cannot turn: leave them
             notes.append(f"feet not locked: {error}")
             lock = None

@@ -56,7 +56,7 @@ class BlendResult:
     n_components: int
     sigma: float  # σ(n) reached by the chosen n
     rows: np.ndarray  # (F_base, K) the recipe's rows, before clean-up
-    raw_clip: Clip  # the blend before clean-up
+    raw_clip: Clip | None  # the blend before clean-up (None where not kept: `finish_blend`)
     cleanup: Cleanup
 
     @property
@@ -127,20 +127,48 @@ def blend_clips(clip_a: Clip, clip_b: Clip, settings: BlendSettings = BlendSetti
     return finish_blend(pair, analysis, recipe, n, settings.cleanup)
 
 
+@dataclass(frozen=True)
+class PairConstants:
+    """What finishing a blend needs of an analysed pair that no choice of n, recipe or
+    clean-up changes: worked out once where the same pair is finished again and again (Live)."""
+
+    limit_basis: object  # the joint limits' axes (`RowsAndClips.limit_basis`)
+    floor: np.ndarray | None  # the base's ground level per foot point (None: no feet)
+    root: int  # the motion root's joint index in the base clip
+
+
+def pair_constants(pair: PreparedPair) -> PairConstants:
+    from ..gait.contacts import ground_levels
+
+    base = pair.base_clip
+    gait = pair.base_gait
+    return PairConstants(pair.space.limit_basis(pair.a_all, pair.b_all),
+                         None if gait is None else ground_levels(base, gait.feet, pair.up),
+                         base.skeleton.joint_index(pair.motion_root))
+
+
 def finish_blend(pair: PreparedPair, analysis: Analysis, recipe: Recipe, n_components: int,
-                 cleanup: CleanupSettings = CleanupSettings()) -> BlendResult:
-    """Blend an analysed pair and clean the result up (joint limits, smoothing, planted feet)."""
+                 cleanup: CleanupSettings = CleanupSettings(), *, constants: PairConstants | None = None,
+                 keep_raw: bool = True) -> BlendResult:
+    """Blend an analysed pair and clean the result up (joint limits, smoothing, planted feet).
+
+    ``constants`` (`pair_constants`) saves working them out again; without ``keep_raw`` the
+    blend before clean-up is made into a clip only where the clean-up needs it (Live shows
+    the cleaned result alone), and `BlendResult.raw_clip` may be None.
+    """
     name = result_name(pair.clip_a, pair.clip_b, recipe, n_components)
     rows = blend_rows(pair, analysis, recipe, n_components)
-    raw = result_clip(pair, rows, name)
+    changes_rows = cleanup.clamp_deg is not None or cleanup.smooth_hz is not None
+    raw = result_clip(pair, rows, name) if keep_raw or not changes_rows else None
     base = pair.base_clip
+    constants = constants or pair_constants(pair)
     space = RowsAndClips(
         to_clip=lambda cleaned, template: result_clip(pair, cleaned, name, template),
         to_rows=lambda clip: pair.space.encode(analysed_poses(pair, clip)),
-        input_ranges=(pair.a_all, pair.b_all), limit_basis=pair.space.limit_basis(pair.a_all, pair.b_all))
+        input_ranges=(pair.a_all, pair.b_all), limit_basis=constants.limit_basis)
     gait = pair.base_gait
     done = clean_up(rows, raw, space, base, cleanup, feet=None if gait is None else gait.feet,
-                    contacts=None if gait is None else gait.contacts, up=pair.up,
-                    root=base.skeleton.joint_index(pair.motion_root))
+                    contacts=None if gait is None else gait.contacts, up=pair.up, root=constants.root,
+                    floor=constants.floor)
     return BlendResult(done.clip, pair, analysis, recipe, n_components, float(analysis.sigma_at(n_components)),
                        rows, raw, done)
