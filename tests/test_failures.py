@@ -269,9 +269,9 @@ def test_a_bake_with_n_beyond_k_fails_and_adds_nothing(imported, bpy_module):
 
 
 def test_a_failed_bake_keeps_the_result_baked_before(baked, bpy_module):
-    baked.pick_n_by_sigma = False
-    baked.n_components = 61
-    assert_fails_and_changes_nothing(bpy_module, baked, bpy_module.ops.pca_blend.bake, "between 0 and K=60")
+    # (n beyond K no longer fails once analysed: the panel limits n to K; a bad recipe does)
+    baked.recipe, baked.custom_recipe = "CUSTOM", "A.top + B.rst"
+    assert_fails_and_changes_nothing(bpy_module, baked, bpy_module.ops.pca_blend.bake, "unknown name 'B.rst'")
 
 
 @pytest.mark.parametrize("operator", ["analyze", "bake"])

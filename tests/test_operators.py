@@ -151,7 +151,7 @@ def test_n_beyond_k_is_refused_before_the_analysis(imported, bpy_module, monkeyp
     before = _datablocks(bpy_module)
     live_cache.clear()
     monkeypatch.setattr(live_cache, "prepare_pair", lambda *a, **k: pytest.fail("paired before the check"))
-    with pytest.raises(RuntimeError, match="n = 61 is more than K = 60"):
+    with pytest.raises(RuntimeError, match="between 0 and K=60"):
         bpy_module.ops.pca_blend.bake()
     assert _datablocks(bpy_module) == before
 

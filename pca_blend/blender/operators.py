@@ -99,17 +99,21 @@ def _run(operator, context, work) -> set[str]:
     return {'FINISHED'}
 
 
+def _execute_steps(cls, operator, context) -> set[str]:
+    """Run the class's steps to the end at once (scripts, background mode); `operator` is the
+    instance (or a stand-in with `report`)."""
+    from . import modal
+
+    return _run(operator, context, lambda progress: cls.finished(
+        operator, context, modal.run_to_end(cls.steps(operator, context), progress)))
+
+
 class _Stepped:
-    """An operator whose work is steps (`modal`): `execute` runs them to the end at once (scripts,
-    background mode), `invoke` from a window runs them a timer tick at a time, the stage in
-    the status bar, Esc cancelling with nothing left behind. Subclasses give `steps(context)`
-    and `finished(context, value) -> message`."""
+    """An operator whose work is steps (`modal`): `execute` (each class's, by
+    `_execute_steps`) runs them to the end at once, `invoke` from a window runs them a timer
+    tick at a time, the stage in the status bar, Esc cancelling with nothing left behind.
+    Subclasses give `steps(context)` and `finished(context, value) -> message`."""
 
-    def execute(self, context):
-        from . import modal
-
-        return _run(self, context, lambda progress: self.finished(
-            context, modal.run_to_end(self.steps(context), progress)))
 
     def invoke(self, context, event):
         from . import modal
@@ -188,6 +192,9 @@ class PCABLEND_OT_import_pair(_Stepped, bpy.types.Operator):
             return False
         return True
 
+    def execute(self, context):
+        return _execute_steps(PCABLEND_OT_import_pair, self, context)
+
     def _paths(self, context) -> tuple[str, str]:
         settings = _settings(context)
         # Each file is checked before it is read (pipeline.read_checked): a FIFO or a device
@@ -201,7 +208,7 @@ class PCABLEND_OT_import_pair(_Stepped, bpy.types.Operator):
     def steps(self, context):
         from . import workflow
 
-        path_a, path_b = self._paths(context)
+        path_a, path_b = PCABLEND_OT_import_pair._paths(self, context)
         return workflow.import_steps(context, path_a, path_b)
 
     def finished(self, context, value):
@@ -227,6 +234,9 @@ class PCABLEND_OT_analyze(_Stepped, bpy.types.Operator):
     @classmethod
     def poll(cls, context):
         return _sources_ready(cls, context)
+
+    def execute(self, context):
+        return _execute_steps(PCABLEND_OT_analyze, self, context)
 
     def steps(self, context):
         from . import workflow
@@ -257,6 +267,9 @@ class PCABLEND_OT_bake(_Stepped, bpy.types.Operator):
     @classmethod
     def poll(cls, context):
         return _sources_ready(cls, context)
+
+    def execute(self, context):
+        return _execute_steps(PCABLEND_OT_bake, self, context)
 
     def steps(self, context):
         from . import workflow

@@ -120,7 +120,7 @@ def _check_against_clips(chosen: BlendSettings, read: SourceClips) -> None:
     smoothing cut-off below half the base clip's frame rate (the batch command's checks)."""
     K = read.clip_a.skeleton.rotation_columns().size
     if chosen.n_components is not None and chosen.n_components > K:
-        raise PcaBlendError(f"n = {chosen.n_components} is more than K = {K}, the number of rotation channels")
+        raise PcaBlendError(f"n must be between 0 and K={K} (the rotation channels), got {chosen.n_components}")
     base_clip = read.clip_a if chosen.base == "a" else read.clip_b
     nyquist = 0.5 / base_clip.frame_time
     if chosen.smooth_hz is not None and chosen.smooth_hz >= nyquist:
@@ -164,16 +164,17 @@ def analyze_scene(settings, progress=None) -> Analysed:
     return modal.run_to_end(analyze_steps(settings), progress)
 
 
-def blend_steps(settings, scene=None) -> Generator[tuple[float, str], None, tuple[BlendResult, tuple[str, ...]]]:
-    """Steps of `analysed_steps`, then the blend as the settings say, cleaned up (only the
-    cleaned clip is made: `finish_blend` without the raw clip)."""
+def blend_steps(settings, scene=None, *, keep_raw: bool = True
+                ) -> Generator[tuple[float, str], None, tuple[BlendResult, tuple[str, ...]]]:
+    """Steps of `analysed_steps`, then the blend as the settings say, cleaned up; without
+    `keep_raw` only the cleaned clip is made (Live: `finish_blend`)."""
     analysed, chosen = yield from analysed_steps(settings, scene, to_blend=True)
     analysis = analysed.analysis
     _, constants = live_cache.fitted(analysed.pair)
     n = choose_n_components(analysis, chosen.n_components, chosen.sigma)
     yield 0.6, "blend and clean up"
     result = finish_blend(analysed.pair, analysis, parse_recipe(chosen.recipe), n, chosen.cleanup,
-                          constants=constants, keep_raw=False)
+                          constants=constants, keep_raw=keep_raw)
     return result, analysed.source_notes
 
 
@@ -234,7 +235,7 @@ def bake_steps(context, *, in_place: bool = False) -> Generator[tuple[float, str
     base = base_source(settings, sources)
     if in_place and not _rekeyable(settings, context.scene, sources):
         raise PcaBlendError("bake a result for the current A, B, base and target first")
-    result, notes = yield from blend_steps(settings, context.scene)
+    result, notes = yield from blend_steps(settings, context.scene, keep_raw=not in_place)
     yield 0.85, "bake"
     if in_place:
         action = result_action(settings)
