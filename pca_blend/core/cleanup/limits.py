@@ -78,26 +78,42 @@ def input_ranges(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.minimum(a.min(axis=0), b.min(axis=0)), np.maximum(a.max(axis=0), b.max(axis=0))
 
 
+def _as_basis(basis: np.ndarray | BlockBasis | None) -> BlockBasis | None:
+    if basis is not None and not isinstance(basis, BlockBasis):
+        matrix = np.asarray(basis, dtype=float)
+        basis = BlockBasis(((np.arange(matrix.shape[0]), matrix),))
+    return basis
+
+
+def basis_ranges(a: np.ndarray, b: np.ndarray, basis: np.ndarray | BlockBasis | None = None
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """`input_ranges` of the inputs' coordinates along ``basis`` (as `clamp_to_inputs` holds
+    them): worked out once for clamping many blends of the same inputs."""
+    basis = _as_basis(basis)
+    if basis is not None:
+        a, b = basis.coordinates(_as_channels(a, "input A")), basis.coordinates(_as_channels(b, "input B"))
+    return input_ranges(a, b)
+
+
 def clamp_to_inputs(values: np.ndarray, a: np.ndarray, b: np.ndarray, widen_deg: float,
-                    basis: np.ndarray | BlockBasis | None = None) -> ClampResult:
+                    basis: np.ndarray | BlockBasis | None = None,
+                    ranges: tuple[np.ndarray, np.ndarray] | None = None) -> ClampResult:
     """``values`` (F, K) with each channel held within the inputs' range widened by ``widen_deg``.
 
     With ``basis`` ((K, K) orthonormal columns, or a `BlockBasis`) the coordinates along its
     columns are held instead (e.g. each joint's principal axes). Values inside
     [min - widen, max + widen] are returned exactly as given; values outside are moved onto
-    the nearer bound and counted.
+    the nearer bound and counted. ``ranges`` gives `basis_ranges` of the inputs if known.
     """
     widen_deg = float(widen_deg)
     if not (math.isfinite(widen_deg) and widen_deg >= 0.0):
         raise PcaBlendError(f"joint-range widening must be 0 degrees or more, got {widen_deg:g}")
     values = _as_channels(values, "the clamped channels")
     original = values
-    if basis is not None and not isinstance(basis, BlockBasis):
-        matrix = np.asarray(basis, dtype=float)
-        basis = BlockBasis(((np.arange(matrix.shape[0]), matrix),))
+    basis = _as_basis(basis)
+    low, high = basis_ranges(a, b, basis) if ranges is None else ranges
     if basis is not None:
-        values, a, b = basis.coordinates(values), basis.coordinates(a), basis.coordinates(b)
-    low, high = input_ranges(a, b)
+        values = basis.coordinates(values)
     if values.shape[1] != low.shape[0]:
         raise PcaBlendError(
             f"cannot clamp {values.shape[1]} channels to the ranges of inputs with {low.shape[0]}"

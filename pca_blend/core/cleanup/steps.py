@@ -37,6 +37,7 @@ class RowsAndClips:
     to_rows: Callable[[Clip], np.ndarray]  # clip -> rows, as the analysis sees it
     input_ranges: tuple[np.ndarray, np.ndarray]  # all of A's and B's rows: the joint limits keep to them
     limit_basis: BlockBasis | np.ndarray | None = None  # the axes the joint limits hold (None: each channel)
+    limit_ranges: tuple[np.ndarray, np.ndarray] | None = None  # `limits.basis_ranges` of the inputs, if known
 
 
 @dataclass(frozen=True)
@@ -108,5 +109,5 @@ def clean_up(rows: np.ndarray, raw: Clip | None, space: RowsAndClips, base_clip:
 def _limited(rows: np.ndarray, space: RowsAndClips, widen_deg: float) -> tuple[np.ndarray, int]:
     from .limits import clamp_to_inputs
 
-    clamped = clamp_to_inputs(rows, *space.input_ranges, widen_deg, space.limit_basis)
+    clamped = clamp_to_inputs(rows, *space.input_ranges, widen_deg, space.limit_basis, space.limit_ranges)
     return clamped.values, int(clamped.held)

@@ -133,16 +133,19 @@ class PairConstants:
     clean-up changes: worked out once where the same pair is finished again and again (Live)."""
 
     limit_basis: object  # the joint limits' axes (`RowsAndClips.limit_basis`)
+    limit_ranges: tuple[np.ndarray, np.ndarray]  # the inputs' ranges along them
     floor: np.ndarray | None  # the base's ground level per foot point (None: no feet)
     root: int  # the motion root's joint index in the base clip
 
 
 def pair_constants(pair: PreparedPair) -> PairConstants:
+    from ..cleanup.limits import basis_ranges
     from ..gait.contacts import ground_levels
 
     base = pair.base_clip
     gait = pair.base_gait
-    return PairConstants(pair.space.limit_basis(pair.a_all, pair.b_all),
+    basis = pair.space.limit_basis(pair.a_all, pair.b_all)
+    return PairConstants(basis, basis_ranges(pair.a_all, pair.b_all, basis),
                          None if gait is None else ground_levels(base, gait.feet, pair.up),
                          base.skeleton.joint_index(pair.motion_root))
 
@@ -165,7 +168,8 @@ def finish_blend(pair: PreparedPair, analysis: Analysis, recipe: Recipe, n_compo
     space = RowsAndClips(
         to_clip=lambda cleaned, template: result_clip(pair, cleaned, name, template),
         to_rows=lambda clip: pair.space.encode(analysed_poses(pair, clip)),
-        input_ranges=(pair.a_all, pair.b_all), limit_basis=constants.limit_basis)
+        input_ranges=(pair.a_all, pair.b_all), limit_basis=constants.limit_basis,
+        limit_ranges=constants.limit_ranges)
     gait = pair.base_gait
     done = clean_up(rows, raw, space, base, cleanup, feet=None if gait is None else gait.feet,
                     contacts=None if gait is None else gait.contacts, up=pair.up, root=constants.root,
