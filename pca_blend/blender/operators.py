@@ -312,9 +312,12 @@ class PCABLEND_OT_export_bvh(bpy.types.Operator, ExportHelper):
         path = bpy.path.abspath(self.filepath)
 
         def work(progress):
-            progress(0.2, "extract")
+            from ..core.io.atomic import check_writable
+
             if os.path.exists(path) and not self.overwrite:
                 raise PcaBlendError(f"{path} exists already: tick Overwrite to replace it")
+            check_writable(path, force=self.overwrite)  # a folder that takes no file: before any reading
+            progress(0.2, "extract")
             targets.export_bvh(obj, action, path, force=self.overwrite)
             return f"Wrote {path}"
 
