@@ -165,6 +165,8 @@ def test_once_analysed_n_is_limited_to_k(imported, bpy_module):
     assert imported.n_components == 60 and properties.effective_n(imported) == 60
     imported.n_components = 75  # dragged past K in the panel: the message bus keeps it at K
     assert properties.n_is_limited(imported)
+    texts = [kw.get("text", "") for name, _, kw in _draw_panel(bpy_module) if name == "label"]
+    assert "n is limited to K = 60" in texts and any("K = 60   n = 60" in t for t in texts)
     live.notify()
     assert imported.n_components == 60 and not properties.n_is_limited(imported)
     assert bpy_module.ops.pca_blend.bake() == {'FINISHED'}
@@ -353,6 +355,50 @@ def test_compare_side_by_side_steps_them_apart_and_overlay_puts_them_back(import
     assert a.delta_location[1] == 2.0
     bpy_module.ops.pca_blend.compare(mode='OVERLAY')
     assert tuple(a.delta_location) == (0.0, 2.0, 0.0) and result.delta_location[0] == 0.0
+
+
+def _looks(objects):
+    return [(o.show_in_front, tuple(o.delta_location), set(o.keys()),
+             {pb.name: (pb.color.palette, tuple(pb.color.custom.normal)) for pb in o.pose.bones}) for o in objects]
+
+
+@pytest.mark.parametrize("mode", ['OVERLAY', 'SIDE_BY_SIDE'])
+def test_compare_leaves_nothing_on_the_armatures_and_reset_gives_their_own_look_back(imported, bpy_module, mode):
+    a, b, result = _bake_for_comparison(imported, bpy_module)
+    a.delta_location = (0.0, 2.0, 0.0)  # the user's own offset,
+    b.show_in_front = True  # drawing
+    b.pose.bones[0].color.palette = 'CUSTOM'  # and bone colours
+    b.pose.bones[0].color.custom.normal = (0.1, 0.2, 0.3)
+    before = _looks((a, b, result))
+    assert not bpy_module.ops.pca_blend.compare_reset.poll()
+    bpy_module.ops.pca_blend.compare(mode=mode)
+    bpy_module.ops.pca_blend.compare(mode='SIDE_BY_SIDE' if mode == 'OVERLAY' else 'OVERLAY')  # switched over
+    assert all(set(o.keys()) == keys for o, (_, _, keys, _) in zip((a, b, result), before))  # no custom property
+    assert bpy_module.ops.pca_blend.compare_reset() == {'FINISHED'}
+    assert _looks((a, b, result)) == before
+    assert not bpy_module.ops.pca_blend.compare_reset.poll()  # Compare is off
+
+
+def test_a_result_rebaked_while_compared_is_reset_too(imported, bpy_module):
+    from pca_blend.blender import live
+
+    a, b, result = _bake_for_comparison(imported, bpy_module)
+    before = _looks((a, b, result))
+    bpy_module.ops.pca_blend.compare(mode='SIDE_BY_SIDE')
+    imported.live = True
+    imported.n_components = 4
+    assert live.rebake_if_live(bpy_module.context)  # renames the result: Reset still finds it
+    bpy_module.ops.pca_blend.compare_reset()
+    assert _looks((a, b, result)) == before
+
+
+def test_the_panel_offers_reset_while_comparing(imported, bpy_module):
+    _bake_for_comparison(imported, bpy_module)
+    bpy_module.ops.pca_blend.compare(mode='OVERLAY')
+    operators = [args[0] for name, args, _ in _draw_panel(bpy_module) if name == "operator"]
+    assert "pca_blend.compare_reset" in operators
+    bpy_module.ops.pca_blend.compare_reset()
+    assert "pca_blend.compare_reset" not in [args[0] for name, args, _ in _draw_panel(bpy_module) if name == "operator"]
 
 
 def _all_datablocks(bpy):

@@ -324,14 +324,8 @@ class PCABLEND_OT_export_bvh(bpy.types.Operator, ExportHelper):
         return _run(self, context, work)
 
 
-# Bone colours of the comparison, as in the paper's figures 8 and 11 (and the SVG preview):
-# Blender's theme colour sets 04 (blue), 02 (orange) and 03 (green).
-COMPARE_PALETTES = {"A": 'THEME04', "B": 'THEME02', "result": 'THEME03'}
-SIDE_BY_SIDE_GAP = 1.5  # figures this many armature widths apart
-
-
 class PCABLEND_OT_compare(bpy.types.Operator):
-    """Show A, B and the result together, each armature in its own bone colour"""
+    """Show A, B and the result together, each armature in its own bone colour (Reset puts them back)"""
 
     bl_idname = "pca_blend.compare"
     bl_label = "Compare"
@@ -357,29 +351,38 @@ class PCABLEND_OT_compare(bpy.types.Operator):
         return True
 
     def execute(self, context):
-        from . import pipeline
+        from . import compare
 
         settings = _settings(context)
         objects = {"A": settings.source_a, "result": settings.result, "B": settings.source_b}
-        width = max(_armature_width(obj) for obj in objects.values())
-        for slot, (label, obj) in enumerate(objects.items()):
-            for pose_bone in obj.pose.bones:  # per object: the armatures' own data stay as they are
-                pose_bone.color.palette = COMPARE_PALETTES[label]
-            obj.show_in_front = True
-            if pipeline.COMPARE_DELTA_PROPERTY not in obj:
-                obj[pipeline.COMPARE_DELTA_PROPERTY] = tuple(obj.delta_location)
-            original = obj[pipeline.COMPARE_DELTA_PROPERTY]
-            shift = (slot - 1) * SIDE_BY_SIDE_GAP * width if self.mode == 'SIDE_BY_SIDE' else 0.0
-            obj.delta_location = (original[0] + shift, original[1], original[2])
+        compare.show(settings, objects, side_by_side=self.mode == 'SIDE_BY_SIDE')
         settings.compare_mode = self.mode
-        self.report({'INFO'}, "A in blue, B in orange, the result in green")
+        self.report({'INFO'}, "A in blue, B in orange, the result in green (Reset puts them back)")
         return {'FINISHED'}
 
 
-def _armature_width(obj) -> float:
-    """The armature's rest extent across (Blender X), at least one unit."""
-    xs = [bone.head_local[0] for bone in obj.data.bones] + [bone.tail_local[0] for bone in obj.data.bones]
-    return max(1.0, (max(xs) - min(xs)) if xs else 1.0)
+class PCABLEND_OT_compare_reset(bpy.types.Operator):
+    """Switch Compare off: every armature it changed gets its own bone colours, drawing and offset back"""
+
+    bl_idname = "pca_blend.compare_reset"
+    bl_label = "Reset"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    @classmethod
+    def poll(cls, context):
+        from . import compare
+
+        if context.scene is None or not compare.is_comparing(_settings(context)):
+            cls.poll_message_set("Nothing is being compared")
+            return False
+        return True
+
+    def execute(self, context):
+        from . import compare
+
+        count = compare.reset(_settings(context))
+        self.report({'INFO'}, f"Compare off: {count} armature{'' if count == 1 else 's'} as before")
+        return {'FINISHED'}
 
 
 class PCABLEND_OT_add_foot(bpy.types.Operator):
@@ -413,4 +416,4 @@ class PCABLEND_OT_remove_foot(bpy.types.Operator):
 
 
 classes = (PCABLEND_OT_import_pair, PCABLEND_OT_analyze, PCABLEND_OT_bake, PCABLEND_OT_export_bvh,
-           PCABLEND_OT_compare, PCABLEND_OT_add_foot, PCABLEND_OT_remove_foot)
+           PCABLEND_OT_compare, PCABLEND_OT_compare_reset, PCABLEND_OT_add_foot, PCABLEND_OT_remove_foot)

@@ -6,7 +6,7 @@ import bpy
 
 from ..core.method import analysis
 from ..core.method.recipes import PRESETS
-from . import properties
+from . import compare, properties
 from .properties import CUSTOM_RECIPE
 
 
@@ -52,6 +52,8 @@ class PCABLEND_PT_main(bpy.types.Panel):
             box.label(text=f"n is more than K = {len(settings.eigenvalues)}", icon='ERROR')
         else:
             box.label(text=f"K = {len(settings.eigenvalues)}   n = {properties.effective_n(settings)}   σ(n) = {sigma:.4f}")
+            if properties.n_is_limited(settings):
+                box.label(text=f"n is limited to K = {len(settings.eigenvalues)}", icon='INFO')
             if settings.analysis_key != properties.current_analysis_key(settings):
                 box.label(text="Sources or settings changed: analyze again", icon='ERROR')
             draw_sigma_curve(box, settings)
@@ -91,6 +93,8 @@ class PCABLEND_PT_main(bpy.types.Panel):
         row = box.row(align=True)
         row.prop(settings, "compare_mode", text="")
         row.operator("pca_blend.compare", icon='OVERLAY').mode = settings.compare_mode
+        if compare.is_comparing(settings):
+            row.operator("pca_blend.compare_reset", icon='LOOP_BACK')
         box.operator("pca_blend.export_bvh", icon='EXPORT')
 
 

@@ -64,6 +64,11 @@ class PCABLEND_PG_foot(bpy.types.PropertyGroup):
     name: StringProperty(name="Ankle", description="The ankle bone of a foot (its leg is found up the chain)")
 
 
+class PCABLEND_PG_compared(bpy.types.PropertyGroup):
+    obj: PointerProperty(name="Armature", type=bpy.types.Object, description="An armature Compare changed")
+    saved: StringProperty(name="Own look", description="Its bone colours, drawing and offset before (JSON)")
+
+
 class PCABLEND_PG_settings(bpy.types.PropertyGroup):
     filepath_a: StringProperty(name="File A", subtype='FILE_PATH', description="BVH file of clip A")
     filepath_b: StringProperty(name="File B", subtype='FILE_PATH', description="BVH file of clip B")
@@ -135,6 +140,8 @@ class PCABLEND_PG_settings(bpy.types.PropertyGroup):
         items=[('OVERLAY', "Overlay", "A, B and the result on top of one another, each in its own colour"),
                ('SIDE_BY_SIDE', "Side by side", "A, B and the result next to one another")],
     )
+    compared: CollectionProperty(type=PCABLEND_PG_compared, name="Compared",
+                                 description="The armatures Compare changed, and their own look (Reset)")
     eigenvalues: CollectionProperty(type=PCABLEND_PG_eigenvalue)
     analysis_key: StringProperty(
         name="Analysed", description="Which sources and settings the stored eigenvalues belong to",
@@ -238,7 +245,7 @@ def feet_names(settings: PCABLEND_PG_settings) -> tuple[str, ...] | None:
     return names or None
 
 
-classes = (PCABLEND_PG_eigenvalue, PCABLEND_PG_foot, PCABLEND_PG_settings)
+classes = (PCABLEND_PG_eigenvalue, PCABLEND_PG_foot, PCABLEND_PG_compared, PCABLEND_PG_settings)
 
 
 def register() -> None:

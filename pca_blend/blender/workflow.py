@@ -14,7 +14,7 @@ from ..core.method.blend import BlendResult, BlendSettings, choose_n_components,
 from ..core.method.pair import PreparedPair
 from ..core.method.recipes import parse_recipe
 from ..core.motion.skeletons import check_same_layout
-from . import compat, live_cache, modal, pipeline, properties, rigs, targets
+from . import compare, compat, live_cache, modal, pipeline, properties, rigs, targets
 from .sources import Source, SourceClips, read_sources
 
 
@@ -248,6 +248,7 @@ def bake_steps(context, *, in_place: bool = False) -> Generator[tuple[float, str
         baked = Baked(base.obj, action, result, notes + ((off,) if off else ()))
     else:
         obj = targets.bake_new_armature(context, base, result.clip)
+        compare.take_own_look(settings, obj, base.obj)  # not the compared base's colours or offset
         settings.result, settings.result_action = obj, None
         baked = Baked(obj, compat.assigned_action(obj), result, notes)
     if settings.analysis_key != properties.current_analysis_key(settings) or \
