@@ -53,7 +53,7 @@ def _steps(kind, bpy_module, settings, samples):
     if kind == "import":
         return workflow.import_steps(context, str(samples[0]), str(samples[1]))
     if kind == "analyze":
-        return workflow.analysed_steps(settings, context.scene)
+        return workflow.analyze_steps(settings, context.scene)
     return workflow.bake_steps(context)
 
 

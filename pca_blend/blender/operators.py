@@ -241,15 +241,10 @@ class PCABLEND_OT_analyze(_Stepped, bpy.types.Operator):
     def steps(self, context):
         from . import workflow
 
-        return workflow.analysed_steps(_settings(context), context.scene)
+        return workflow.analyze_steps(_settings(context), context.scene)
 
-    def finished(self, context, value):
-        from . import workflow
-
-        analysed, _ = value
+    def finished(self, context, analysed):
         settings = _settings(context)
-        workflow.store_analysis(settings, analysed.analysis)
-        properties.sync_n(settings)  # one n: the one σ picks, or the one given, at most K
         _report_warnings(self, analysed.pair, analysed.notes)
         analysis = analysed.analysis
         n = properties.effective_n(settings)

@@ -152,11 +152,11 @@ def analysed_steps(settings, scene=None, *, to_blend: bool = False
 
 
 def analyze_steps(settings, scene=None) -> Generator[tuple[float, str], None, Analysed]:
-    """Read both sources, pair them and fit the PCA; the eigenvalues are kept, and n takes
-    what the σ target picks (the panel shows the n a bake uses, and keeps it)."""
+    """Read both sources, pair them and fit the PCA; then (and only then) the eigenvalues are
+    kept and n becomes the one a bake uses: σ's pick, or the one given at most K (one n)."""
     analysed, _ = yield from analysed_steps(settings, scene)
     store_analysis(settings, analysed.analysis)
-    settings.n_components = properties.effective_n(settings)
+    properties.sync_n(settings)
     return analysed
 
 
