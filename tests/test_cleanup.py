@@ -124,3 +124,31 @@ def test_legs_the_ik_cannot_turn_are_left_unlocked_with_a_note_not_an_error():
     notes = result.cleanup.notes
     assert result.cleanup.foot_lock is None and len(notes) == 1 and "LeftLeg" in notes[0]
     assert np.isfinite(result.clip.motion).all()
+
+
+def test_a_value_held_on_a_bound_and_taken_round_is_on_it_not_outside():
+    from pca_blend.core.cleanup.limits import ROUND_OFF, clamp_to_inputs
+
+    inputs = np.array([[0.0, -1.0], [1.0, 1.0]])
+    values = np.array([[1.0 + 1e-12, 0.5], [-1e-12, 1.0 + 1e-6]])
+    assert clamp_to_inputs(values, inputs, inputs, 0.0).held == 3
+    again = clamp_to_inputs(values, inputs, inputs, 0.0, tolerance=ROUND_OFF)
+    assert again.held == 1 and again.values[0, 0] == values[0, 0] and again.values[1, 1] == 1.0
+
+
+def test_after_the_foot_lock_the_limits_hold_only_what_the_lock_wrote(walks, monkeypatch):
+    """Joints the lock leaves alone come back from the clip as they were held: none is held again."""
+    import pca_blend.core.cleanup.limits as limits
+
+    held = []
+    real = limits.clamp_to_inputs
+    monkeypatch.setattr(limits, "clamp_to_inputs", lambda *a, **k: held.append(real(*a, **k)) or held[-1])
+    a, b = walks
+    result = blend_clips(a, b, BlendSettings(recipe="eq9", n_components=3))
+    assert result.cleanup.foot_lock is not None and len(held) == 2 and held[0].held > 0
+    legs = {j for foot in result.cleanup.feet for j in (foot.hip, foot.knee, foot.ankle)}
+    labels = result.pair.channel_labels
+    joints = {labels[c].rsplit(".", 1)[0] for c in np.flatnonzero(held[1].per_channel)}
+    names = {result.clip.skeleton.joints[j].name for j in legs}
+    assert joints <= names, joints - names
+    assert result.cleanup.clamp_held_after_lock == held[1].held

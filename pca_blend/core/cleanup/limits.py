@@ -15,6 +15,11 @@ import numpy as np
 from ..errors import PcaBlendError
 
 
+# Radians beyond a bound that count as on it where values held on a bound were taken to a clip
+# and back (the limits again after the foot lock): they come back a rounding error outside.
+ROUND_OFF = 1e-9
+
+
 @dataclass(frozen=True)
 class ClampResult:
     """The clamped channels and how many values the clamp moved."""
@@ -97,13 +102,14 @@ def basis_ranges(a: np.ndarray, b: np.ndarray, basis: np.ndarray | BlockBasis | 
 
 def clamp_to_inputs(values: np.ndarray, a: np.ndarray, b: np.ndarray, widen_deg: float,
                     basis: np.ndarray | BlockBasis | None = None,
-                    ranges: tuple[np.ndarray, np.ndarray] | None = None) -> ClampResult:
+                    ranges: tuple[np.ndarray, np.ndarray] | None = None, tolerance: float = 0.0) -> ClampResult:
     """``values`` (F, K) with each channel held within the inputs' range widened by ``widen_deg``.
 
     With ``basis`` ((K, K) orthonormal columns, or a `BlockBasis`) the coordinates along its
     columns are held instead (e.g. each joint's principal axes). Values inside
-    [min - widen, max + widen] are returned exactly as given; values outside are moved onto
-    the nearer bound and counted. ``ranges`` gives `basis_ranges` of the inputs if known.
+    [min - widen, max + widen] (or less than ``tolerance`` beyond) are returned exactly as
+    given; values outside are moved onto the nearer bound and counted. ``ranges`` gives
+    `basis_ranges` of the inputs if known.
     """
     widen_deg = float(widen_deg)
     if not (math.isfinite(widen_deg) and widen_deg >= 0.0):
@@ -120,9 +126,9 @@ def clamp_to_inputs(values: np.ndarray, a: np.ndarray, b: np.ndarray, widen_deg:
         )
     widen = math.radians(widen_deg)  # channels are in radians
     low, high = low - widen, high + widen
-    outside = (values < low) | (values > high)
+    outside = (values < low - tolerance) | (values > high + tolerance)
     per_channel = np.count_nonzero(outside, axis=0)
-    clamped = np.clip(values, low, high)
+    clamped = np.where(outside, np.clip(values, low, high), values)
     if basis is not None:  # only what moved changes, so values inside stay exactly as given
         clamped = original + basis.values(clamped - values)
     return ClampResult(clamped, int(per_channel.sum()), per_channel)

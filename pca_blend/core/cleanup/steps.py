@@ -99,15 +99,18 @@ def clean_up(rows: np.ndarray, raw: Clip | None, space: RowsAndClips, base_clip:
             clip = lock.clip
             notes.extend(f"foot lock: {note}" for note in lock.notes)
             if settings.clamp_deg is not None:
-                limited, clamp_again = _limited(space.to_rows(clip), space, settings.clamp_deg)
+                limited, clamp_again = _limited(space.to_rows(clip), space, settings.clamp_deg, again=True)
                 if clamp_again:
                     clip = space.to_clip(limited, clip)
     return Cleanup(clip, settings.clamp_deg, clamp_held, clamp_again, settings.smooth_hz, jerk_before, jerk_after,
                    lock, contacts, feet, tuple(notes))
 
 
-def _limited(rows: np.ndarray, space: RowsAndClips, widen_deg: float) -> tuple[np.ndarray, int]:
-    from .limits import clamp_to_inputs
+def _limited(rows: np.ndarray, space: RowsAndClips, widen_deg: float, again: bool = False) -> tuple[np.ndarray, int]:
+    """Rows held within the limits, and how many values were held; `again` for rows made from a
+    clip of rows held once (the joints the lock left alone hold exactly, not by round-off)."""
+    from .limits import ROUND_OFF, clamp_to_inputs
 
-    clamped = clamp_to_inputs(rows, *space.input_ranges, widen_deg, space.limit_basis, space.limit_ranges)
+    clamped = clamp_to_inputs(rows, *space.input_ranges, widen_deg, space.limit_basis, space.limit_ranges,
+                              tolerance=ROUND_OFF if again else 0.0)
     return clamped.values, int(clamped.held)
