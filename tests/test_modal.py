@@ -167,3 +167,9 @@ def test_an_export_into_a_folder_that_takes_no_file_fails_before_reading(importe
     monkeypatch.setattr(targets, "result_clip", lambda *a, **k: pytest.fail("read before the check"))
     with pytest.raises(RuntimeError, match="does not exist"):
         bpy_module.ops.pca_blend.export_bvh(filepath=str(tmp_path / "missing" / "blend.bvh"))
+
+
+@pytest.mark.parametrize("operator", ["analyze", "bake"])
+def test_invoked_in_background_mode_an_operator_runs_to_the_end_at_once(imported, bpy_module, operator):
+    assert getattr(bpy_module.ops.pca_blend, operator)('INVOKE_DEFAULT') == {'FINISHED'}
+    assert imported.eigenvalues and (operator == "analyze" or imported.result is not None)
