@@ -99,6 +99,9 @@ def subscribe() -> None:
 
 @persistent
 def _subscribe_after_load(_dummy) -> None:
+    from . import live_cache
+
+    live_cache.clear()  # another file's sources: nothing kept is of use (and memory comes back)
     subscribe()
 
 
@@ -114,3 +117,6 @@ def unregister() -> None:
     bpy.msgbus.clear_by_owner(_OWNER)
     if bpy.app.timers.is_registered(run_pending):
         bpy.app.timers.unregister(run_pending)
+    from . import live_cache
+
+    live_cache.clear()

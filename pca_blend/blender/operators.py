@@ -114,7 +114,6 @@ class _Stepped:
     tick at a time, the stage in the status bar, Esc cancelling with nothing left behind.
     Subclasses give `steps(context)` and `finished(context, value) -> message`."""
 
-
     def invoke(self, context, event):
         from . import modal
 
