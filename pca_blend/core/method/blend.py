@@ -133,8 +133,8 @@ class PairConstants:
     clean-up changes: worked out once where the same pair is finished again and again (Live)."""
 
     limit_basis: object  # the joint limits' axes (`RowsAndClips.limit_basis`)
-    limit_ranges: tuple[np.ndarray, np.ndarray]  # the inputs' ranges along them
-    floor: np.ndarray | None  # the base's ground level per foot point (None: no feet)
+    limit_ranges: tuple[np.ndarray, np.ndarray] | None  # the inputs' ranges along them (None: not known)
+    floor: np.ndarray | None  # the base's ground level per foot point (None: no feet, or not known)
     root: int  # the motion root's joint index in the base clip
 
 
@@ -164,7 +164,9 @@ def finish_blend(pair: PreparedPair, analysis: Analysis, recipe: Recipe, n_compo
     changes_rows = cleanup.clamp_deg is not None or cleanup.smooth_hz is not None
     raw = result_clip(pair, rows, name) if keep_raw or not changes_rows else None
     base = pair.base_clip
-    constants = constants or pair_constants(pair)
+    if constants is None:  # once only: what the clean-up asks for is worked out where it runs
+        constants = PairConstants(pair.space.limit_basis(pair.a_all, pair.b_all), None, None,
+                                  base.skeleton.joint_index(pair.motion_root))
     space = RowsAndClips(
         to_clip=lambda cleaned, template: result_clip(pair, cleaned, name, template),
         to_rows=lambda clip: pair.space.encode(analysed_poses(pair, clip)),
