@@ -177,3 +177,18 @@ def test_real_pairs_keep_every_rotation_and_never_take_a_longer_step(names, moca
             assert np.abs(change).max() < 1e-9, name
             # Each frame is the own or the twin triple, whichever continues the one before.
             assert np.all(squared_steps(chosen) <= squared_steps(unwrap(given)) + 1e-9), name
+
+
+def test_match_branch_of_many_joints_at_once_matches_each_joint_on_its_own():
+    from pca_blend.core.rotations.continuity import match_branch, twin_triples
+
+    rng = np.random.default_rng(7)
+    reference = rng.normal(0.0, 1.0, (40, 5, 3)) + rng.integers(-2, 3, (1, 5, 3)) * 2 * np.pi
+    other = rng.normal(0.0, 1.0, (30, 5, 3))
+    other[:, ::2] = twin_triples(other[:, ::2]) + 4 * np.pi  # some joints on the twin, turns away
+    batched, flipped = match_branch(reference, other)
+    for joint in range(5):
+        alone, taken = match_branch(reference[:, joint], other[:, joint])
+        np.testing.assert_allclose(batched[:, joint], alone, rtol=0, atol=1e-12)
+        assert bool(flipped[joint]) == taken
+    assert flipped.any() and not flipped.all()

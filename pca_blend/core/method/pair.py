@@ -311,8 +311,9 @@ def result_clip(pair: PreparedPair, rows: np.ndarray, name: str, template: Clip 
     columns = pair.base_columns
     own = unwrap(base_clip.motion[:, columns])
     angles = poses.angles.copy()
-    for joint_columns, order in zip(layout.triple_columns, layout.orders):
-        angles[:, joint_columns] = match_branch(own[:, joint_columns], make_continuous(angles[:, joint_columns], order))[0]
+    for order in set(layout.orders):  # the joints of one order together: (F, J, 3)
+        triples = layout.triple_columns[[j for j, o in enumerate(layout.orders) if o == order]]
+        angles[:, triples] = match_branch(own[:, triples], make_continuous(angles[:, triples], order))[0]
     if layout.single_columns.size:
         angles[:, layout.single_columns] = align_branch(own[:, layout.single_columns], angles[:, layout.single_columns])
     motion = (base_clip if template is None else template).motion.copy()

@@ -66,23 +66,27 @@ def make_continuous(angles: np.ndarray, order: str) -> np.ndarray:
     return unwrap(chosen, axis=0)  # each channel on the branch nearest the frame before
 
 
-def match_branch(reference: np.ndarray, other: np.ndarray) -> tuple[np.ndarray, bool]:
+def match_branch(reference: np.ndarray, other: np.ndarray) -> tuple[np.ndarray, bool | np.ndarray]:
     """``other`` (F_o, 3) as its own triples or, as a whole, their twins, each channel shifted
     by whole turns, whichever puts its mean triple nearest the mean of ``reference`` (F_r, 3).
 
     Returns the shifted triples and whether the twins were taken (a tie keeps the own ones).
-    Both sequences should already be continuous along time (`make_continuous`).
+    Both sequences should already be continuous along time (`make_continuous`). Given
+    (F, J, 3) arrays, each of the J joints is matched on its own (whether taken: (J,)).
     """
     reference = np.asarray(reference, dtype=float)
     other = np.asarray(other, dtype=float)
     target = reference.mean(axis=0)
-    candidates = []
+    costs, candidates = [], []
     for triples in (other, twin_triples(other)):
         mean = triples.mean(axis=0)
         shifted = triples + (nearest_branch(mean, target) - mean)
-        candidates.append((float(np.sum((target - shifted.mean(axis=0)) ** 2)), shifted))
-    flipped = candidates[1][0] < candidates[0][0]
-    return candidates[int(flipped)][1], bool(flipped)
+        costs.append(np.sum((target - shifted.mean(axis=0)) ** 2, axis=-1))
+        candidates.append(shifted)
+    flipped = costs[1] < costs[0]
+    if other.ndim == 2:
+        return candidates[int(flipped)], bool(flipped)
+    return np.where(flipped[..., None], candidates[1], candidates[0]), flipped
 
 
 def nearest_triples(matrices: np.ndarray, order: str, reference: np.ndarray) -> np.ndarray:
