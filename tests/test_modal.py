@@ -20,7 +20,8 @@ def imported(scene, samples, bpy_module):
 
 
 def _datablocks(bpy):
-    return {kind: sorted(i.as_pointer() for i in getattr(bpy.data, kind)) for kind in ("objects", "armatures", "actions")}
+    return {kind: sorted(i.as_pointer() for i in getattr(bpy.data, kind))
+            for kind in ("objects", "armatures", "actions")}
 
 
 def _state(bpy, settings):
