@@ -51,10 +51,13 @@ def _result_ready(cls, context) -> bool:
 
 
 class _Progress:
-    """Blender's progress API as a core progress callback."""
+    """Blender's progress API as a core progress callback, with the stage in the status bar."""
 
-    def __init__(self, context):
+    def __init__(self, context, label: str = "PCA Blend", cancel_hint: bool = False):
         self.window_manager = context.window_manager
+        self.workspace = getattr(context, "workspace", None)
+        self.label = label
+        self.hint = "  (Esc to cancel)" if cancel_hint else ""
 
     def __enter__(self):
         self.window_manager.progress_begin(0, 100)
@@ -62,33 +65,104 @@ class _Progress:
 
     def __call__(self, fraction: float, text: str) -> None:
         self.window_manager.progress_update(int(100 * fraction))
+        if self.workspace is not None:
+            self.workspace.status_text_set(f"{self.label}: {text}, {int(100 * fraction)}%{self.hint}")
 
     def __exit__(self, *exc):
         self.window_manager.progress_end()
+        if self.workspace is not None:
+            self.workspace.status_text_set(None)
         return False
 
 
+def _error_text(error: Exception) -> str:
+    """What the user is told of a failure (at most 300 characters, as in the batch command)."""
+    if isinstance(error, PcaBlendError):
+        return cut_message(str(error))
+    if isinstance(error, OSError):
+        reason = error.strerror or str(error) or type(error).__name__
+        return cut_message(f"{quote(error.filename)}: {reason}" if error.filename else reason)
+    traceback.print_exc()  # a bug of ours: a report in the UI, the traceback on the console
+    return cut_message(f"PCA Blend failed unexpectedly ({type(error).__name__}: {error}); please report this")
+
+
 def _run(operator, context, work) -> set[str]:
-    """Run `work(progress)`; bad input becomes an error report (at most 300 characters, as in
-    the batch command) instead of a traceback."""
+    """Run `work(progress)`; bad input becomes an error report instead of a traceback."""
     try:
         with _Progress(context) as progress:
             message = work(progress)
-    except PcaBlendError as error:
-        operator.report({'ERROR'}, cut_message(str(error)))
-        return {'CANCELLED'}
-    except OSError as error:
-        reason = error.strerror or str(error) or type(error).__name__
-        operator.report({'ERROR'}, cut_message(f"{quote(error.filename)}: {reason}" if error.filename else reason))
-        return {'CANCELLED'}
-    except Exception as error:  # a bug of ours: a report in the UI, the traceback on the console
-        traceback.print_exc()
-        operator.report({'ERROR'}, cut_message(f"PCA Blend failed unexpectedly ({type(error).__name__}: {error}); "
-                                               "please report this"))
+    except Exception as error:
+        operator.report({'ERROR'}, _error_text(error))
         return {'CANCELLED'}
     if message:
         operator.report({'INFO'}, message)
     return {'FINISHED'}
+
+
+def _execute_steps(cls, operator, context) -> set[str]:
+    """Run the class's steps to the end at once (scripts, background mode); `operator` is the
+    instance (or a stand-in with `report`)."""
+    from . import modal
+
+    return _run(operator, context, lambda progress: cls.finished(
+        operator, context, modal.run_to_end(cls.steps(operator, context), progress)))
+
+
+class _Stepped:
+    """An operator whose work is steps (`modal`): `execute` (each class's, by
+    `_execute_steps`) runs them to the end at once, `invoke` from a window runs them a timer
+    tick at a time, the stage in the status bar, Esc cancelling with nothing left behind.
+    Subclasses give `steps(context)` and `finished(context, value) -> message`."""
+
+    def invoke(self, context, event):
+        from . import modal
+
+        if bpy.app.background or context.window is None:
+            return self.execute(context)
+        try:
+            steps = self.steps(context)
+        except Exception as error:
+            self.report({'ERROR'}, _error_text(error))
+            return {'CANCELLED'}
+        self._progress = _Progress(context, self.bl_label, cancel_hint=True).__enter__()
+        self._runner = modal.StepRunner(steps, self._progress)
+        self._timer = context.window_manager.event_timer_add(0.01, window=context.window)
+        context.window_manager.modal_handler_add(self)
+        return {'RUNNING_MODAL'}
+
+    def modal(self, context, event):
+        from . import modal
+
+        if event.type in modal.VIEW_EVENTS:
+            return {'PASS_THROUGH'}
+        try:
+            state = self._runner.handle(event.type)
+        except Exception as error:
+            self._end(context)
+            self.report({'ERROR'}, _error_text(error))
+            return {'CANCELLED'}
+        if state == modal.RUNNING:
+            return {'RUNNING_MODAL'}
+        self._end(context)
+        if state == modal.CANCELLED:
+            self.report({'WARNING'}, f"{self.bl_label} cancelled: nothing was changed")
+            return {'CANCELLED'}
+        try:
+            message = self.finished(context, self._runner.value)
+        except Exception as error:
+            self.report({'ERROR'}, _error_text(error))
+            return {'CANCELLED'}
+        if message:
+            self.report({'INFO'}, message)
+        return {'FINISHED'}
+
+    def cancel(self, context):  # Blender ends the modal run (a file loads, the window closes)
+        self._runner.cancel()
+        self._end(context)
+
+    def _end(self, context):
+        context.window_manager.event_timer_remove(self._timer)
+        self._progress.__exit__(None, None, None)
 
 
 def _report_warnings(operator, pair, notes=None) -> None:
@@ -100,7 +174,7 @@ def _report_warnings(operator, pair, notes=None) -> None:
                                   + ", ".join(pair.euler_repairs))
 
 
-class PCABLEND_OT_import_pair(bpy.types.Operator):
+class PCABLEND_OT_import_pair(_Stepped, bpy.types.Operator):
     """Import two BVH files with Blender's importer and use them as clips A and B"""
 
     bl_idname = "pca_blend.import_pair"
@@ -118,32 +192,38 @@ class PCABLEND_OT_import_pair(bpy.types.Operator):
         return True
 
     def execute(self, context):
-        from . import pipeline
+        return _execute_steps(PCABLEND_OT_import_pair, self, context)
 
+    def _paths(self, context) -> tuple[str, str]:
         settings = _settings(context)
         # Each file is checked before it is read (pipeline.read_checked): a FIFO or a device
         # such as /dev/zero is refused from its status, never opened to wait or read for ever.
         path_a = bpy.path.abspath(self.filepath_a or settings.filepath_a)
         path_b = bpy.path.abspath(self.filepath_b or settings.filepath_b)
         if not path_a or not path_b:
-            self.report({'ERROR'}, "Choose the BVH files for A and B first")
-            return {'CANCELLED'}
+            raise PcaBlendError("Choose the BVH files for A and B first")
+        return path_a, path_b
 
-        def work(progress):
-            obj_a, obj_b = pipeline.import_bvh_pair(context, path_a, path_b, settings.base.lower(), progress)
-            settings.source_a, settings.source_b = obj_a, obj_b
-            settings.action_a = settings.action_b = None  # each plays its own file's action
-            settings.filepath_a, settings.filepath_b = path_a, path_b
-            settings.eigenvalues.clear()
-            settings.result = None  # a result of the previous pair is no result of this one
-            settings.result_action = None
-            settings.live_status = ""
-            return f"Imported A '{obj_a.name}' and B '{obj_b.name}'"
+    def steps(self, context):
+        from . import workflow
 
-        return _run(self, context, work)
+        path_a, path_b = PCABLEND_OT_import_pair._paths(self, context)
+        return workflow.import_steps(context, path_a, path_b)
+
+    def finished(self, context, value):
+        settings = _settings(context)
+        obj_a, obj_b, path_a, path_b = value
+        settings.source_a, settings.source_b = obj_a, obj_b
+        settings.action_a = settings.action_b = None  # each plays its own file's action
+        settings.filepath_a, settings.filepath_b = path_a, path_b
+        settings.eigenvalues.clear()
+        settings.result = None  # a result of the previous pair is no result of this one
+        settings.result_action = None
+        settings.live_status = ""
+        return f"Imported A '{obj_a.name}' and B '{obj_b.name}'"
 
 
-class PCABLEND_OT_analyze(bpy.types.Operator):
+class PCABLEND_OT_analyze(_Stepped, bpy.types.Operator):
     """Fit the PCA to clips A and B and show how much of the motion n components explain"""
 
     bl_idname = "pca_blend.analyze"
@@ -155,23 +235,22 @@ class PCABLEND_OT_analyze(bpy.types.Operator):
         return _sources_ready(cls, context)
 
     def execute(self, context):
+        return _execute_steps(PCABLEND_OT_analyze, self, context)
+
+    def steps(self, context):
         from . import workflow
 
+        return workflow.analyze_steps(_settings(context), context.scene)
+
+    def finished(self, context, analysed):
         settings = _settings(context)
-
-        def work(progress):
-            analysed = workflow.analyze_scene(settings, progress)
-            _report_warnings(self, analysed.pair, analysed.notes)
-            analysis = analysed.analysis
-            n = properties.effective_n(settings)
-            if n > analysis.channel_count:
-                return f"K = {analysis.channel_count}; n = {n} is more than K"
-            return f"K = {analysis.channel_count}; n = {n} reaches σ = {analysis.sigma_at(n):.4f}"
-
-        return _run(self, context, work)
+        _report_warnings(self, analysed.pair, analysed.notes)
+        analysis = analysed.analysis
+        n = properties.effective_n(settings)
+        return f"K = {analysis.channel_count}; n = {n} reaches σ = {analysis.sigma_at(n):.4f}"
 
 
-class PCABLEND_OT_bake(bpy.types.Operator):
+class PCABLEND_OT_bake(_Stepped, bpy.types.Operator):
     """Bake the chosen recipe: onto a new armature copied from the base clip's, or (Target) as a new action
     and NLA track of the base rig itself"""
 
@@ -184,21 +263,23 @@ class PCABLEND_OT_bake(bpy.types.Operator):
         return _sources_ready(cls, context)
 
     def execute(self, context):
+        return _execute_steps(PCABLEND_OT_bake, self, context)
+
+    def steps(self, context):
         from . import workflow
 
-        def work(progress):
-            baked = workflow.bake_scene(context, progress)
-            result = baked.result
-            _report_warnings(self, result.pair, baked.notes)
-            for other in context.view_layer.objects:
-                other.select_set(False)
-            baked.obj.select_set(True)
-            context.view_layer.objects.active = baked.obj
-            where = (f"onto {quote(baked.obj.name)} as action and NLA track {quote(baked.action.name)}"
-                     if _settings(context).result_action is not None else quote(baked.obj.name))
-            return f"Baked {where} (K = {result.analysis.channel_count}, σ = {result.sigma:.4f})"
+        return workflow.bake_steps(context)
 
-        return _run(self, context, work)
+    def finished(self, context, baked):
+        result = baked.result
+        _report_warnings(self, result.pair, baked.notes)
+        for other in context.view_layer.objects:
+            other.select_set(False)
+        baked.obj.select_set(True)
+        context.view_layer.objects.active = baked.obj
+        where = (f"onto {quote(baked.obj.name)} as action and NLA track {quote(baked.action.name)}"
+                 if _settings(context).result_action is not None else quote(baked.obj.name))
+        return f"Baked {where} (K = {result.analysis.channel_count}, σ = {result.sigma:.4f})"
 
 
 class PCABLEND_OT_export_bvh(bpy.types.Operator, ExportHelper):
@@ -225,23 +306,20 @@ class PCABLEND_OT_export_bvh(bpy.types.Operator, ExportHelper):
         path = bpy.path.abspath(self.filepath)
 
         def work(progress):
-            progress(0.2, "extract")
+            from ..core.io.atomic import check_writable
+
             if os.path.exists(path) and not self.overwrite:
                 raise PcaBlendError(f"{path} exists already: tick Overwrite to replace it")
+            check_writable(path, force=self.overwrite)  # a folder that takes no file: before any reading
+            progress(0.2, "extract")
             targets.export_bvh(obj, action, path, force=self.overwrite)
             return f"Wrote {path}"
 
         return _run(self, context, work)
 
 
-# Bone colours of the comparison, as in the paper's figures 8 and 11 (and the SVG preview):
-# Blender's theme colour sets 04 (blue), 02 (orange) and 03 (green).
-COMPARE_PALETTES = {"A": 'THEME04', "B": 'THEME02', "result": 'THEME03'}
-SIDE_BY_SIDE_GAP = 1.5  # figures this many armature widths apart
-
-
 class PCABLEND_OT_compare(bpy.types.Operator):
-    """Show A, B and the result together, each armature in its own bone colour"""
+    """Show A, B and the result together, each armature in its own bone colour (Reset puts them back)"""
 
     bl_idname = "pca_blend.compare"
     bl_label = "Compare"
@@ -267,29 +345,38 @@ class PCABLEND_OT_compare(bpy.types.Operator):
         return True
 
     def execute(self, context):
-        from . import pipeline
+        from . import compare
 
         settings = _settings(context)
         objects = {"A": settings.source_a, "result": settings.result, "B": settings.source_b}
-        width = max(_armature_width(obj) for obj in objects.values())
-        for slot, (label, obj) in enumerate(objects.items()):
-            for pose_bone in obj.pose.bones:  # per object: the armatures' own data stay as they are
-                pose_bone.color.palette = COMPARE_PALETTES[label]
-            obj.show_in_front = True
-            if pipeline.COMPARE_DELTA_PROPERTY not in obj:
-                obj[pipeline.COMPARE_DELTA_PROPERTY] = tuple(obj.delta_location)
-            original = obj[pipeline.COMPARE_DELTA_PROPERTY]
-            shift = (slot - 1) * SIDE_BY_SIDE_GAP * width if self.mode == 'SIDE_BY_SIDE' else 0.0
-            obj.delta_location = (original[0] + shift, original[1], original[2])
+        compare.show(settings, objects, side_by_side=self.mode == 'SIDE_BY_SIDE')
         settings.compare_mode = self.mode
-        self.report({'INFO'}, "A in blue, B in orange, the result in green")
+        self.report({'INFO'}, "A in blue, B in orange, the result in green (Reset puts them back)")
         return {'FINISHED'}
 
 
-def _armature_width(obj) -> float:
-    """The armature's rest extent across (Blender X), at least one unit."""
-    xs = [bone.head_local[0] for bone in obj.data.bones] + [bone.tail_local[0] for bone in obj.data.bones]
-    return max(1.0, (max(xs) - min(xs)) if xs else 1.0)
+class PCABLEND_OT_compare_reset(bpy.types.Operator):
+    """Switch Compare off: every armature it changed gets its own bone colours, drawing and offset back"""
+
+    bl_idname = "pca_blend.compare_reset"
+    bl_label = "Reset"
+    bl_options = {'REGISTER', 'UNDO'}
+
+    @classmethod
+    def poll(cls, context):
+        from . import compare
+
+        if context.scene is None or not compare.is_comparing(_settings(context)):
+            cls.poll_message_set("Nothing is being compared")
+            return False
+        return True
+
+    def execute(self, context):
+        from . import compare
+
+        count = compare.reset(_settings(context))
+        self.report({'INFO'}, f"Compare off: {count} armature{'' if count == 1 else 's'} as before")
+        return {'FINISHED'}
 
 
 class PCABLEND_OT_add_foot(bpy.types.Operator):
@@ -323,4 +410,4 @@ class PCABLEND_OT_remove_foot(bpy.types.Operator):
 
 
 classes = (PCABLEND_OT_import_pair, PCABLEND_OT_analyze, PCABLEND_OT_bake, PCABLEND_OT_export_bvh,
-           PCABLEND_OT_compare, PCABLEND_OT_add_foot, PCABLEND_OT_remove_foot)
+           PCABLEND_OT_compare, PCABLEND_OT_compare_reset, PCABLEND_OT_add_foot, PCABLEND_OT_remove_foot)

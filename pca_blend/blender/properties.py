@@ -64,6 +64,11 @@ class PCABLEND_PG_foot(bpy.types.PropertyGroup):
     name: StringProperty(name="Ankle", description="The ankle bone of a foot (its leg is found up the chain)")
 
 
+class PCABLEND_PG_compared(bpy.types.PropertyGroup):
+    obj: PointerProperty(name="Armature", type=bpy.types.Object, description="An armature Compare changed")
+    saved: StringProperty(name="Own look", description="Its bone colours, drawing and offset before (JSON)")
+
+
 class PCABLEND_PG_settings(bpy.types.PropertyGroup):
     filepath_a: StringProperty(name="File A", subtype='FILE_PATH', description="BVH file of clip A")
     filepath_b: StringProperty(name="File B", subtype='FILE_PATH', description="BVH file of clip B")
@@ -135,6 +140,8 @@ class PCABLEND_PG_settings(bpy.types.PropertyGroup):
         items=[('OVERLAY', "Overlay", "A, B and the result on top of one another, each in its own colour"),
                ('SIDE_BY_SIDE', "Side by side", "A, B and the result next to one another")],
     )
+    compared: CollectionProperty(type=PCABLEND_PG_compared, name="Compared",
+                                 description="The armatures Compare changed, and their own look (Reset)")
     eigenvalues: CollectionProperty(type=PCABLEND_PG_eigenvalue)
     analysis_key: StringProperty(
         name="Analysed", description="Which sources and settings the stored eigenvalues belong to",
@@ -158,13 +165,31 @@ def eigenvalue_list(settings: PCABLEND_PG_settings) -> list[float]:
 
 
 def effective_n(settings: PCABLEND_PG_settings) -> int | None:
-    """The n a bake uses: picked by the σ target, or given; None if it needs an analysis."""
-    if not settings.pick_n_by_sigma:
-        return settings.n_components
+    """The n a bake uses: picked by the σ target, or given, at most K once analysed (the
+    panel limits n to K); None if it needs an analysis."""
     eigenvalues = eigenvalue_list(settings)
+    if not settings.pick_n_by_sigma:
+        if eigenvalues and settings.analysis_key == current_analysis_key(settings):
+            return min(settings.n_components, len(eigenvalues))
+        return settings.n_components
     if not eigenvalues:
         return None
     return analysis.n_for_sigma_from_eigenvalues(eigenvalues, settings.sigma_target)
+
+
+def n_is_limited(settings: PCABLEND_PG_settings) -> bool:
+    """Is the n given more than K, so a bake uses K?"""
+    return not settings.pick_n_by_sigma and effective_n(settings) < settings.n_components
+
+
+def sync_n(settings: PCABLEND_PG_settings) -> bool:
+    """Keep one n: the stored n becomes the one a bake would use (σ's pick, or at most K);
+    True if it changed."""
+    n = effective_n(settings)
+    if n is None or n == settings.n_components:
+        return False
+    settings.n_components = n
+    return True
 
 
 def sigma_reached(settings: PCABLEND_PG_settings) -> float | None:
@@ -220,7 +245,7 @@ def feet_names(settings: PCABLEND_PG_settings) -> tuple[str, ...] | None:
     return names or None
 
 
-classes = (PCABLEND_PG_eigenvalue, PCABLEND_PG_foot, PCABLEND_PG_settings)
+classes = (PCABLEND_PG_eigenvalue, PCABLEND_PG_foot, PCABLEND_PG_compared, PCABLEND_PG_settings)
 
 
 def register() -> None:

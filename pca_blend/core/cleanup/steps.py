@@ -37,6 +37,7 @@ class RowsAndClips:
     to_rows: Callable[[Clip], np.ndarray]  # clip -> rows, as the analysis sees it
     input_ranges: tuple[np.ndarray, np.ndarray]  # all of A's and B's rows: the joint limits keep to them
     limit_basis: BlockBasis | np.ndarray | None = None  # the axes the joint limits hold (None: each channel)
+    limit_ranges: tuple[np.ndarray, np.ndarray] | None = None  # `limits.basis_ranges` of the inputs, if known
 
 
 @dataclass(frozen=True)
@@ -56,9 +57,9 @@ class Cleanup:
     notes: tuple[str, ...] = field(default=())
 
 
-def clean_up(rows: np.ndarray, raw: Clip, space: RowsAndClips, base_clip: Clip, settings: CleanupSettings, *,
-             feet: tuple | None = None, contacts: np.ndarray | None = None, up: str = "y",
-             root: int | None = None) -> Cleanup:
+def clean_up(rows: np.ndarray, raw: Clip | None, space: RowsAndClips, base_clip: Clip, settings: CleanupSettings,
+             *, feet: tuple | None = None, contacts: np.ndarray | None = None, up: str = "y",
+             root: int | None = None, floor: np.ndarray | None = None) -> Cleanup:
     """Apply the clean-up that `settings` ask for to the blend (``rows`` made ``raw``).
 
     In order: joint limits, smoothing, the foot lock on the base clip's contacts, then the
@@ -66,7 +67,8 @@ def clean_up(rows: np.ndarray, raw: Clip, space: RowsAndClips, base_clip: Clip, 
     a knee or an ankle beyond what the inputs do; the lock gives way there). ``feet`` and
     ``contacts`` (F, feet) say where the base clip's feet stand (None: no feet, no lock);
     ``up`` and ``root`` (the motion root's joint index) which way the lock lowers the root, and
-    through which joint.
+    through which joint. ``raw`` may be None (made from ``rows`` if needed); ``floor`` is the
+    base's `ground_levels` of the feet, if known already.
     """
     clamp_held = clamp_again = jerk_before = jerk_after = None
     cleaned = rows
@@ -79,7 +81,7 @@ def clean_up(rows: np.ndarray, raw: Clip, space: RowsAndClips, base_clip: Clip, 
         jerk_before = mean_jerk(cleaned, frame_time)
         cleaned = lowpass(cleaned, frame_time, settings.smooth_hz)
         jerk_after = mean_jerk(cleaned, frame_time)
-    clip = raw if cleaned is rows else space.to_clip(cleaned, None)
+    clip = raw if cleaned is rows and raw is not None else space.to_clip(cleaned, None)
 
     lock = None
     notes = []
@@ -88,8 +90,8 @@ def clean_up(rows: np.ndarray, raw: Clip, space: RowsAndClips, base_clip: Clip, 
         from .footlock import lock_feet
 
         try:
-            lock = lock_feet(clip, contacts, feet, up=up, root=root, floor=ground_levels(base_clip, feet, up),
-                             base=base_clip)
+            floor = ground_levels(base_clip, feet, up) if floor is None else floor
+            lock = lock_feet(clip, contacts, feet, up=up, root=root, floor=floor, base=base_clip)
         except PcaBlendError as error:  # legs the IK cannot turn: leave them
             notes.append(f"feet not locked: {error}")
             lock = None
@@ -97,15 +99,18 @@ def clean_up(rows: np.ndarray, raw: Clip, space: RowsAndClips, base_clip: Clip, 
             clip = lock.clip
             notes.extend(f"foot lock: {note}" for note in lock.notes)
             if settings.clamp_deg is not None:
-                limited, clamp_again = _limited(space.to_rows(clip), space, settings.clamp_deg)
+                limited, clamp_again = _limited(space.to_rows(clip), space, settings.clamp_deg, again=True)
                 if clamp_again:
                     clip = space.to_clip(limited, clip)
     return Cleanup(clip, settings.clamp_deg, clamp_held, clamp_again, settings.smooth_hz, jerk_before, jerk_after,
                    lock, contacts, feet, tuple(notes))
 
 
-def _limited(rows: np.ndarray, space: RowsAndClips, widen_deg: float) -> tuple[np.ndarray, int]:
-    from .limits import clamp_to_inputs
+def _limited(rows: np.ndarray, space: RowsAndClips, widen_deg: float, again: bool = False) -> tuple[np.ndarray, int]:
+    """Rows held within the limits, and how many values were held; `again` for rows made from a
+    clip of rows held once (the joints the lock left alone hold exactly, not by round-off)."""
+    from .limits import ROUND_OFF, clamp_to_inputs
 
-    clamped = clamp_to_inputs(rows, *space.input_ranges, widen_deg, space.limit_basis)
+    clamped = clamp_to_inputs(rows, *space.input_ranges, widen_deg, space.limit_basis, space.limit_ranges,
+                              tolerance=ROUND_OFF if again else 0.0)
     return clamped.values, int(clamped.held)
