@@ -26,6 +26,7 @@ from ..core.errors import PcaBlendError
 from ..core.motion.axes import find_up_axis
 from ..core.motion.skeletons import check_same_layout
 from . import channels, rigs
+from .modal import run_to_end
 
 MAX_NAME_BYTES = 63  # Blender truncates longer data-block and bone names
 _MAX_FILE_NAME_BYTES = 255  # of the importer's copy, whose name Blender gives the armature
@@ -253,26 +254,32 @@ def last_key_frame(clip: Clip, frame_seconds: float | None) -> float:
     return 1.0 + (clip.frame_count - 1) * key_step(clip, frame_seconds)
 
 
+def import_pair_steps(context: bpy.types.Context, path_a: str, path_b: str, base: str = "b"):
+    """Import clips A and B in steps (yields ``(fraction, stage)``, `modal`): read and check
+    both files, import each keyed at its own times on the base clip's rate (`import_bvh`);
+    the scene takes that rate and a range holding both clips. Returns (A's armature, B's);
+    stopped at a stage, it removes what it had imported."""
+    names = [quote(os.path.basename(path)) for path in (path_a, path_b)]
+    yield 0.0, f"read {names[0]}"
+    clip_a = read_checked(path_a)
+    yield 0.1, f"read {names[1]}"
+    clip_b = read_checked(path_b)
+    check_same_layout(clip_a, clip_b)
+    base_clip = clip_a if base.lower() == "a" else clip_b
+    with nothing_left_on_failure():
+        yield 0.2, f"import {names[0]}"
+        obj_a = import_bvh(context, path_a, clip_a, base_clip.frame_time)
+        yield 0.6, f"import {names[1]}"
+        obj_b = import_bvh(context, path_b, clip_b, base_clip.frame_time)
+    set_scene_timing(context.scene, base_clip, scene_frame_count(base_clip, (clip_a, clip_b)))
+    return obj_a, obj_b
+
+
 def import_bvh_pair(
     context: bpy.types.Context, path_a: str, path_b: str, base: str = "b", progress=None
 ) -> tuple[bpy.types.Object, bpy.types.Object]:
-    """Import clips A and B; the scene takes the base clip's frame rate and a range holding
-    both clips, each keyed at its own times on the base's rate (`import_bvh`)."""
-    progress = progress or (lambda fraction, text: None)
-    progress(0.0, f"read {quote(os.path.basename(path_a))}")
-    clip_a = read_checked(path_a)
-    progress(0.1, f"read {quote(os.path.basename(path_b))}")
-    clip_b = read_checked(path_b)
-    check_same_layout(clip_a, clip_b)
-    base_clip = clip_a if base == "a" else clip_b
-    with nothing_left_on_failure():
-        progress(0.2, f"import {quote(os.path.basename(path_a))}")
-        obj_a = import_bvh(context, path_a, clip_a, base_clip.frame_time)
-        progress(0.6, f"import {quote(os.path.basename(path_b))}")
-        obj_b = import_bvh(context, path_b, clip_b, base_clip.frame_time)
-    set_scene_timing(context.scene, base_clip, scene_frame_count(base_clip, (clip_a, clip_b)))
-    progress(1.0, "imported")
-    return obj_a, obj_b
+    """`import_pair_steps` run to the end at once."""
+    return run_to_end(import_pair_steps(context, path_a, path_b, base), progress)
 
 
 def scene_frame_count(base_clip: Clip, clips) -> int:

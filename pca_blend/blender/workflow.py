@@ -13,7 +13,6 @@ from ..core.method.analysis import Analysis
 from ..core.method.blend import BlendResult, BlendSettings, choose_n_components, finish_blend
 from ..core.method.pair import PreparedPair
 from ..core.method.recipes import parse_recipe
-from ..core.motion.skeletons import check_same_layout
 from . import compare, compat, live_cache, modal, pipeline, properties, rigs, targets
 from .sources import Source, SourceClips, read_sources
 
@@ -32,25 +31,9 @@ def blend_settings(settings) -> BlendSettings:
 
 
 def import_steps(context, path_a: str, path_b: str):
-    """Steps: read and check both BVH files, then import each (`pipeline.import_bvh`); the
-    scene takes the base clip's frame rate and both clips' range. Returns (A's armature,
-    B's, path A, path B); stopped at a stage, it removes what it imported."""
-    import os
-
-    names = [quote(os.path.basename(path)) for path in (path_a, path_b)]
-    yield 0.0, f"read {names[0]}"
-    clip_a = pipeline.read_checked(path_a)
-    yield 0.1, f"read {names[1]}"
-    clip_b = pipeline.read_checked(path_b)
-    check_same_layout(clip_a, clip_b)
-    with pipeline.nothing_left_on_failure():
-        yield 0.2, f"import {names[0]}"
-        obj_a = pipeline.import_bvh(context, path_a, clip_a)
-        yield 0.6, f"import {names[1]}"
-        obj_b = pipeline.import_bvh(context, path_b, clip_b)
-    base = context.scene.pca_blend.base
-    pipeline.set_scene_timing(context.scene, clip_a if base == 'A' else clip_b,
-                              max(clip_a.frame_count, clip_b.frame_count))
+    """`pipeline.import_pair_steps` with the panel's base; returns (A's armature, B's, path A,
+    path B)."""
+    obj_a, obj_b = yield from pipeline.import_pair_steps(context, path_a, path_b, context.scene.pca_blend.base)
     return obj_a, obj_b, path_a, path_b
 
 
