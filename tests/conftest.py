@@ -92,6 +92,14 @@ def scene(addon, empty_blender):
     return empty_blender.context.scene
 
 
+@pytest.fixture
+def imported(scene, samples, bpy_module):
+    """The samples imported as A and B through the panel's Import; the scene's settings."""
+    path_a, path_b = samples
+    assert bpy_module.ops.pca_blend.import_pair(filepath_a=str(path_a), filepath_b=str(path_b)) == {'FINISHED'}
+    return scene.pca_blend
+
+
 @pytest.fixture(scope="module")
 def generator():
     """sample_bvh/make_samples.py as a module (it is a script, not part of the package)."""

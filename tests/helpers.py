@@ -1,4 +1,4 @@
-"""Measures the tests share: keys of an armature's action, rotation differences of two clips."""
+"""What the tests share: keys of actions, NLA state, the panel drawn, the Fox, rotation differences of two clips."""
 
 import numpy as np
 
@@ -20,6 +20,71 @@ def fcurve_keys(obj) -> dict:
 
 def same_keys(before: dict, after: dict) -> bool:
     return before.keys() == after.keys() and all(np.array_equal(before[k], after[k]) for k in before)
+
+
+def action_keys(actions) -> dict:
+    """Every key of the actions, by action, slot and curve, as Blender stores them."""
+    from pca_blend.blender import compat
+
+    keys = {}
+    for action in actions:
+        for slot in (list(action.slots) if compat.is_slotted() else [None]):
+            for curve in compat.action_fcurves(action, slot):
+                co = np.empty(2 * len(curve.keyframe_points), dtype=np.float32)
+                curve.keyframe_points.foreach_get("co", co)
+                keys[(action.name, getattr(slot, "identifier", ""), curve.data_path, curve.array_index)] = co
+    return keys
+
+
+def nla_state(obj) -> list:
+    """The object's NLA tracks: name, mute, solo and strips (name, action, range)."""
+    anim = obj.animation_data
+    if anim is None:
+        return []
+    return [(track.name, track.mute, track.is_solo,
+             [(strip.name, strip.action.name, strip.frame_start, strip.frame_end) for strip in track.strips])
+            for track in anim.nla_tracks]
+
+
+class PanelLayout:
+    """A stand-in for UILayout that records what the panel draws."""
+
+    def __init__(self, log):
+        self.log = log
+
+    def __getattr__(self, name):
+        def record(*args, **kwargs):
+            self.log.append((name, args, kwargs))
+            return PanelLayout(self.log)
+        return record
+
+
+def draw_panel(bpy) -> list:
+    """What the sidebar panel draws, as (method, args, kwargs) calls on its layout."""
+    import types
+
+    from pca_blend.blender.panel import PCABLEND_PT_main
+
+    log = []
+    # draw() only uses self.layout; a real Panel cannot be made outside a region.
+    PCABLEND_PT_main.draw(types.SimpleNamespace(layout=PanelLayout(log)), bpy.context)
+    return log
+
+
+def import_fox(bpy, rigs):
+    """The Fox (../shared/rigs) imported with Blender's glTF importer; skips where it is missing."""
+    import pytest
+
+    path = rigs / "Fox.glb"
+    if not path.is_file():
+        pytest.skip(f"{path} is missing")
+    bpy.ops.import_scene.gltf(filepath=str(path))
+    return bpy.data.objects["root"]
+
+
+def fox_action(bpy, name):
+    """The glTF importer names actions after the animation (4.2 adds the object: 'Walk_root')."""
+    return next(a for a in bpy.data.actions if a.name in (name, f"{name}_root"))
 
 
 def max_rotation_difference_deg(clip_x, clip_y) -> float:

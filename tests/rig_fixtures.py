@@ -35,6 +35,15 @@ _BIPED = (
 BONE_NAMES = tuple(name for name, _, _, _ in _BIPED)
 ROOT = "Hips"
 
+ROTATION_TOLERANCE_DEG = 0.05
+POSITION_TOLERANCE = 1e-5  # armature units; the rigs are about 1.7 tall
+FRAMES = 24  # of a rig's actions, unless a test says otherwise
+
+# Every rotation mode on one rig, a bone each.
+MIXED = {"Hips": "ZXY", "Spine": "QUATERNION", "Neck": "AXIS_ANGLE", "Head": "YZX", "LeftArm": "XZY",
+         "LeftForeArm": "ZYX", "RightArm": "YXZ", "RightForeArm": "QUATERNION", "LeftUpLeg": "AXIS_ANGLE",
+         "LeftLeg": "XYZ", "LeftFoot": "YXZ"}
+
 
 def _a_pose(name: str, head: np.ndarray, tail: np.ndarray, shoulder: np.ndarray | None) -> tuple:
     """Arms turned 40 degrees down about the shoulder (the other rest pose)."""

@@ -9,6 +9,7 @@ and written through Blender's glTF exporter and read in again.
 import numpy as np
 import pytest
 
+from helpers import action_keys, fox_action, import_fox, nla_state, same_keys
 from rig_fixtures import posed_heads
 from pca_blend.core.motion.kinematics import joint_transforms
 from pca_blend.core.rotations.euler import euler_to_matrix
@@ -25,46 +26,13 @@ FEET = {"b_LeftFoot01_017", "b_RightFoot01_021", "b_LeftHand_011", "b_RightHand_
 @pytest.fixture
 def fox(rigs, scene, bpy_module):
     """The Fox imported with Blender's glTF importer into a fresh 24 fps scene."""
-    path = rigs / "Fox.glb"
-    if not path.is_file():
-        pytest.skip(f"{path} is missing")
-    bpy_module.ops.import_scene.gltf(filepath=str(path))
-    return bpy_module.data.objects["root"]
-
-
-def _action(bpy, name):
-    """The glTF importer names actions after the animation (4.2 adds the object: 'Walk_root')."""
-    return next(a for a in bpy.data.actions if a.name in (name, f"{name}_root"))
-
-
-def _keys(bpy, actions) -> dict:
-    """Every key of the actions, by action, slot and curve, as Blender stores them."""
-    from pca_blend.blender import compat
-
-    keys = {}
-    for action in actions:
-        for slot in (list(action.slots) if compat.is_slotted() else [None]):
-            for curve in compat.action_fcurves(action, slot):
-                co = np.empty(2 * len(curve.keyframe_points), dtype=np.float32)
-                curve.keyframe_points.foreach_get("co", co)
-                keys[(action.name, getattr(slot, "identifier", ""), curve.data_path, curve.array_index)] = co
-    return keys
-
-
-def _identical(before: dict, after: dict) -> bool:
-    return before.keys() == after.keys() and all(np.array_equal(before[k], after[k]) for k in before)
-
-
-def _nla_state(obj) -> list:
-    return [(track.name, track.mute, track.is_solo,
-             [(strip.name, strip.action.name, strip.frame_start, strip.frame_end) for strip in track.strips])
-            for track in obj.animation_data.nla_tracks]
+    return import_fox(bpy_module, rigs)
 
 
 def _pick(bpy, fox, **chosen):
     settings = bpy.context.scene.pca_blend
     settings.source_a = settings.source_b = fox
-    settings.action_a, settings.action_b = _action(bpy, "Walk"), _action(bpy, "Run")
+    settings.action_a, settings.action_b = fox_action(bpy, "Walk"), fox_action(bpy, "Run")
     settings.base, settings.target = 'A', 'BASE'
     for name, value in chosen.items():
         setattr(settings, name, value)
@@ -98,8 +66,8 @@ def test_walk_and_run_blend_onto_the_foxs_own_armature_as_a_new_action_and_nla_s
     from pca_blend.core.method.blend import blend_clips
     from pca_blend.core.method.figures import blend_figures
 
-    sources = [_action(bpy_module, name) for name in ("Walk", "Run", "Survey")]
-    keys, tracks = _keys(bpy_module, sources), _nla_state(fox)
+    sources = [fox_action(bpy_module, name) for name in ("Walk", "Run", "Survey")]
+    keys, tracks = action_keys(sources), nla_state(fox)
     active, slot = compat.assigned_action(fox), compat.assigned_slot(fox)
     objects = set(bpy_module.data.objects)
     settings = _pick(bpy_module, fox)
@@ -113,7 +81,7 @@ def test_walk_and_run_blend_onto_the_foxs_own_armature_as_a_new_action_and_nla_s
     if compat.is_slotted():
         assert [s.identifier for s in action.slots] == ["OBroot"]
     # the sources untouched: their keys byte for byte, their tracks, the active action and slot
-    assert _identical(keys, _keys(bpy_module, sources)) and _nla_state(fox)[:-1] == tracks
+    assert same_keys(keys, action_keys(sources)) and nla_state(fox)[:-1] == tracks
     assert compat.assigned_action(fox) == active and compat.assigned_slot(fox) == slot
     # keyed on Walk's own frames, 0..17 in the 24 fps scene, and the scene's rate left alone
     read = channels.read_action(fox, action)
@@ -145,10 +113,10 @@ def test_the_foxs_blend_exported_as_gltf_reads_back_with_the_same_keys(fox, bpy_
         co = np.empty(2 * len(curve.keyframe_points), dtype=np.float32)
         curve.keyframe_points.foreach_get("co", co)
         ours[(curve.data_path, curve.array_index)] = co.reshape(-1, 2).astype(float)
-    tracks = _nla_state(fox)
+    tracks = nla_state(fox)
     path = tmp_path / "fox_blend.glb"
     bpy_module.ops.export_scene.gltf(filepath=str(path), export_format='GLB', export_animation_mode='ACTIONS')
-    assert _nla_state(fox) == tracks  # the exporter gives the solo back
+    assert nla_state(fox) == tracks  # the exporter gives the solo back
     bpy_module.ops.wm.read_factory_settings(use_empty=True)
     bpy_module.ops.import_scene.gltf(filepath=str(path))
     again_fox = bpy_module.data.objects["root"]
@@ -188,7 +156,7 @@ def test_n_equal_to_k_gives_the_foxs_walk_back_on_its_own_rig(fox, bpy_module):
     workflow.analyze_scene(settings)
     settings.n_components = len(settings.eigenvalues)
     action = workflow.bake_scene(bpy_module.context).action
-    walk = channels.read_action(fox, _action(bpy_module, "Walk"))
+    walk = channels.read_action(fox, fox_action(bpy_module, "Walk"))
     back = channels.read_action(fox, action)
     np.testing.assert_allclose(back.frames, walk.frames, atol=1e-6)
     assert _max_rotation_difference_deg(back.clip, walk.clip) < ROTATION_TOLERANCE_DEG

@@ -12,13 +12,6 @@ properties = pytest.importorskip("pca_blend.blender.properties")
 pytestmark = pytest.mark.blender
 
 
-@pytest.fixture
-def imported(scene, samples, bpy_module):
-    path_a, path_b = samples
-    assert bpy_module.ops.pca_blend.import_pair(filepath_a=str(path_a), filepath_b=str(path_b)) == {'FINISHED'}
-    return scene.pca_blend
-
-
 def _datablocks(bpy):
     return {kind: sorted(i.as_pointer() for i in getattr(bpy.data, kind))
             for kind in ("objects", "armatures", "actions")}

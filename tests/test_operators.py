@@ -1,25 +1,17 @@
 """The sidebar's operators end to end through bpy.ops, on the bundled samples."""
 
 import math
-import types
 
 import numpy as np
 import pytest
 
 from pca_blend.core.method.blend import BlendSettings, blend_clips
-from helpers import fcurve_keys, max_rotation_difference_deg
+from helpers import draw_panel, fcurve_keys, max_rotation_difference_deg
 from pca_blend.core.io.bvh import read_bvh
 
 properties = pytest.importorskip("pca_blend.blender.properties")
 
 pytestmark = pytest.mark.blender
-
-
-@pytest.fixture
-def imported(scene, samples, bpy_module):
-    path_a, path_b = samples
-    assert bpy_module.ops.pca_blend.import_pair(filepath_a=str(path_a), filepath_b=str(path_b)) == {'FINISHED'}
-    return scene.pca_blend
 
 
 def _datablocks(bpy):
@@ -168,7 +160,7 @@ def test_once_analysed_n_is_limited_to_k(imported, bpy_module):
     assert imported.n_components == 60 and properties.effective_n(imported) == 60
     imported.n_components = 75  # dragged past K in the panel: the message bus keeps it at K
     assert properties.n_is_limited(imported)
-    texts = [kw.get("text", "") for name, _, kw in _draw_panel(bpy_module) if name == "label"]
+    texts = [kw.get("text", "") for name, _, kw in draw_panel(bpy_module) if name == "label"]
     assert "n is limited to K = 60" in texts and any("K = 60   n = 60" in t for t in texts)
     live.notify()
     assert imported.n_components == 60 and not properties.n_is_limited(imported)
@@ -256,36 +248,14 @@ def test_operators_declare_undo(addon):
         assert {'REGISTER', 'UNDO'} <= cls.bl_options, cls.__name__
 
 
-class _Layout:
-    """A stand-in for UILayout that records what the panel draws."""
-
-    def __init__(self, log):
-        self.log = log
-
-    def __getattr__(self, name):
-        def record(*args, **kwargs):
-            self.log.append((name, args, kwargs))
-            return _Layout(self.log)
-        return record
-
-
-def _draw_panel(bpy):
-    from pca_blend.blender.panel import PCABLEND_PT_main
-
-    log = []
-    # draw() only uses self.layout; a real Panel cannot be made outside a region.
-    PCABLEND_PT_main.draw(types.SimpleNamespace(layout=_Layout(log)), bpy.context)
-    return log
-
-
 def test_panel_shows_k_sigma_and_the_recipe_formula(imported, bpy_module):
     bpy_module.ops.pca_blend.analyze()
     imported.recipe = "eq13"
-    texts = [kw.get("text", "") for name, _, kw in _draw_panel(bpy_module) if name == "label"]
+    texts = [kw.get("text", "") for name, _, kw in draw_panel(bpy_module) if name == "label"]
     assert any("K = 60" in t and f"n = {properties.effective_n(imported)}" in t and f"{properties.sigma_reached(imported):.4f}" in t
                for t in texts)
     assert "A.rest - mean + B.top" in texts or "A.rest + B.top - mean" in texts
-    operators = [args[0] for name, args, _ in _draw_panel(bpy_module) if name == "operator"]
+    operators = [args[0] for name, args, _ in draw_panel(bpy_module) if name == "operator"]
     assert operators == ["pca_blend.import_pair", "pca_blend.add_foot", "pca_blend.analyze", "pca_blend.bake",
                          "pca_blend.compare", "pca_blend.export_bvh"]
 
@@ -298,7 +268,7 @@ def test_panel_draws_the_sigma_curve_as_bars_with_n_marked(imported, bpy_module)
     sigma = np.concatenate([[0.0], np.cumsum(eigenvalues)]) / eigenvalues.sum()
     passing = np.flatnonzero(sigma > 0.999)
     expected_count = min(20, int(passing[0]) if passing.size else len(eigenvalues))
-    bars = [kw for name, _, kw in _draw_panel(bpy_module) if name == "progress"]
+    bars = [kw for name, _, kw in draw_panel(bpy_module) if name == "progress"]
     assert len(bars) == expected_count
     np.testing.assert_allclose([bar["factor"] for bar in bars], sigma[1:expected_count + 1], atol=1e-6)
     marked = [i + 1 for i, bar in enumerate(bars) if "◀ n" in bar["text"]]
@@ -398,10 +368,10 @@ def test_a_result_rebaked_while_compared_is_reset_too(imported, bpy_module):
 def test_the_panel_offers_reset_while_comparing(imported, bpy_module):
     _bake_for_comparison(imported, bpy_module)
     bpy_module.ops.pca_blend.compare(mode='OVERLAY')
-    operators = [args[0] for name, args, _ in _draw_panel(bpy_module) if name == "operator"]
+    operators = [args[0] for name, args, _ in draw_panel(bpy_module) if name == "operator"]
     assert "pca_blend.compare_reset" in operators
     bpy_module.ops.pca_blend.compare_reset()
-    assert "pca_blend.compare_reset" not in [args[0] for name, args, _ in _draw_panel(bpy_module) if name == "operator"]
+    assert "pca_blend.compare_reset" not in [args[0] for name, args, _ in draw_panel(bpy_module) if name == "operator"]
 
 
 def _all_datablocks(bpy):

@@ -6,26 +6,19 @@ Blender's API). What a bake must give is computed by the core from the clips rea
 rigs (`sources.read_sources`), and the bake is read back off the armature that plays it.
 """
 
-import types
 
 import numpy as np
 import pytest
 
-from helpers import fcurve_keys
-from rig_fixtures import BONE_NAMES, ROOT, RigSpec, key_motion, make_motion, make_rig, posed_heads
+from helpers import action_keys, draw_panel, fcurve_keys, nla_state, same_keys
+from rig_fixtures import (BONE_NAMES, FRAMES, MIXED, POSITION_TOLERANCE, ROOT, ROTATION_TOLERANCE_DEG, RigSpec,
+                          key_motion, make_motion, make_rig, posed_heads)
 from pca_blend.core.motion.kinematics import joint_transforms
 from pca_blend.core.rotations.euler import euler_to_matrix
 from pca_blend.core.rotations.so3 import geodesic_angle
 
 pytestmark = pytest.mark.blender
 
-ROTATION_TOLERANCE_DEG = 0.05
-POSITION_TOLERANCE = 1e-5  # armature units; the rigs are about 1.7 tall
-FRAMES = 24
-
-MIXED = {"Hips": "ZXY", "Spine": "QUATERNION", "Neck": "AXIS_ANGLE", "Head": "YZX", "LeftArm": "XZY",
-         "LeftForeArm": "ZYX", "RightArm": "YXZ", "RightForeArm": "QUATERNION", "LeftUpLeg": "AXIS_ANGLE",
-         "LeftLeg": "XYZ", "LeftFoot": "YXZ"}
 # What the usual importers and rigging tools make: glTF and FBX rigs have quaternion bones and
 # Blender's own bone rolls; Mixamo's a namespace; Rigify's deform bones DEF- and Euler modes.
 RIG_KINDS = {
@@ -63,37 +56,9 @@ def _pick(settings, obj_a, action_a, obj_b, action_b, **chosen):
         setattr(settings, name, value)
 
 
-def _every_key(bpy) -> dict:
-    """Every key of every action in the file, by action, slot and curve."""
-    from pca_blend.blender import compat
-
-    keys = {}
-    for action in bpy.data.actions:
-        slots = list(action.slots) if compat.is_slotted() else [None]
-        for slot in slots:
-            for curve in compat.action_fcurves(action, slot):
-                co = np.empty(2 * len(curve.keyframe_points), dtype=np.float32)
-                curve.keyframe_points.foreach_get("co", co)
-                keys[(action.name, getattr(slot, "identifier", ""), curve.data_path, curve.array_index)] = co
-    return keys
-
-
 def _same_keys(before: dict, after: dict) -> bool:
     """Every key of `before` is in `after`, byte for byte (`after` may have more curves)."""
     return all(key in after and np.array_equal(after[key], co) for key, co in before.items())
-
-
-def _identical(before: dict, after: dict) -> bool:
-    return before.keys() == after.keys() and _same_keys(before, after)
-
-
-def _nla_state(obj) -> list:
-    anim = obj.animation_data
-    if anim is None:
-        return []
-    return [(track.name, track.mute, track.is_solo,
-             [(strip.name, strip.action.name, strip.frame_start, strip.frame_end) for strip in track.strips])
-            for track in anim.nla_tracks]
 
 
 def _datablocks(bpy) -> dict:
@@ -151,27 +116,6 @@ def assert_poses_as(bpy, obj, clip, action_frames, rows):
                                atol=POSITION_TOLERANCE)
 
 
-class _Layout:
-    """A stand-in for UILayout that records what the panel draws."""
-
-    def __init__(self, log):
-        self.log = log
-
-    def __getattr__(self, name):
-        def record(*args, **kwargs):
-            self.log.append((name, args, kwargs))
-            return _Layout(self.log)
-        return record
-
-
-def _draw_panel(bpy):
-    from pca_blend.blender.panel import PCABLEND_PT_main
-
-    log = []
-    PCABLEND_PT_main.draw(types.SimpleNamespace(layout=_Layout(log)), bpy.context)
-    return log
-
-
 def _labels(log):
     return [kwargs.get("text", "") for name, _, kwargs in log if name == "label"]
 
@@ -182,14 +126,14 @@ def test_the_panel_shows_an_action_picker_under_a_and_b_with_the_armatures_actio
     obj, walk, run = _rig_with_walk_and_run(blender, RIG_KINDS["glTF"])
     settings = blender.context.scene.pca_blend
     _pick(settings, obj, None, obj, run)
-    log = _draw_panel(blender)
+    log = draw_panel(blender)
     props = [args[1] for name, args, _ in log if name == "prop"]
     assert props.index("source_a") < props.index("action_a") < props.index("source_b") < props.index("action_b")
     assert "target" in props
     labels = _labels(log)
     assert "Reads 'walk', the one it plays" in labels and "Its actions: run, walk" in labels
     settings.action_b = blender.data.actions.new("empty")
-    assert "'empty' does not animate 'gltf_rig'" in _labels(_draw_panel(blender))
+    assert "'empty' does not animate 'gltf_rig'" in _labels(draw_panel(blender))
 
 
 def test_any_armature_can_be_analysed_and_baked_not_only_a_pca_blend_import(blender):
@@ -209,7 +153,7 @@ def test_two_actions_of_one_armature_blend_onto_a_new_armature(blender, kind):
     obj, walk, run = _rig_with_walk_and_run(blender, spec)
     settings = blender.context.scene.pca_blend
     _pick(settings, obj, walk, obj, run, base='A')
-    keys, modes = _every_key(blender), {pb.name: pb.rotation_mode for pb in obj.pose.bones}
+    keys, modes = action_keys(blender.data.actions), {pb.name: pb.rotation_mode for pb in obj.pose.bones}
     assert blender.ops.pca_blend.bake() == {'FINISHED'}
     result = settings.result
     assert result not in (obj, None) and settings.result_action is None
@@ -218,7 +162,7 @@ def test_two_actions_of_one_armature_blend_onto_a_new_armature(blender, kind):
         np.testing.assert_allclose(np.array(result.data.bones[bone.name].matrix_local), np.array(bone.matrix_local),
                                    atol=1e-6)
     assert {pb.name: pb.rotation_mode for pb in result.pose.bones} == modes
-    assert compat.assigned_action(obj) == walk and _same_keys(keys, _every_key(blender))  # sources untouched
+    assert compat.assigned_action(obj) == walk and _same_keys(keys, action_keys(blender.data.actions))  # sources untouched
     action = compat.assigned_action(result)
     expected = expected_blend(settings, Source(obj, walk), Source(obj, run))
     assert action.name == expected.clip.name
@@ -342,7 +286,7 @@ def test_onto_the_base_rig_adds_an_action_on_a_new_soloed_nla_track_and_keeps_wh
     settings = blender.context.scene.pca_blend
     _pick(settings, obj, walk, obj, run, base='B', target='BASE')
     slot_before = compat.assigned_slot(obj)
-    keys, tracks, objects = _every_key(blender), _nla_state(obj), set(blender.data.objects)
+    keys, tracks, objects = action_keys(blender.data.actions), nla_state(obj), set(blender.data.objects)
     assert blender.ops.pca_blend.bake() == {'FINISHED'}
     action = settings.result_action
     assert settings.result == obj and set(blender.data.objects) == objects  # no new armature
@@ -350,7 +294,7 @@ def test_onto_the_base_rig_adds_an_action_on_a_new_soloed_nla_track_and_keeps_wh
                                                                        Source(obj, run)).clip.name
     # what the rig had stays: its action and slot, its tracks, every key
     assert compat.assigned_action(obj) == walk and compat.assigned_slot(obj) == slot_before
-    assert _nla_state(obj)[:-1] == tracks and _same_keys(keys, _every_key(blender))
+    assert nla_state(obj)[:-1] == tracks and _same_keys(keys, action_keys(blender.data.actions))
     # the blend: a new track on top, named after it, soloed, one strip of the new action
     track = obj.animation_data.nla_tracks[-1]
     assert (track.name, track.is_solo, len(track.strips)) == (action.name, True, 1)
@@ -437,10 +381,10 @@ def test_a_failed_bake_onto_the_base_rig_adds_no_action_and_no_track(blender, mo
         raise PcaBlendError("simulated failure after the push")
 
     monkeypatch.setattr(compat, "push_to_nla", push_then_fail)
-    before, tracks, keys = _datablocks(blender), _nla_state(obj), _every_key(blender)
+    before, tracks, keys = _datablocks(blender), nla_state(obj), action_keys(blender.data.actions)
     with pytest.raises(RuntimeError, match="simulated failure"):
         blender.ops.pca_blend.bake()
-    assert _datablocks(blender) == before and _nla_state(obj) == tracks and _identical(keys, _every_key(blender))
+    assert _datablocks(blender) == before and nla_state(obj) == tracks and same_keys(keys, action_keys(blender.data.actions))
     assert settings.result is None and settings.result_action is None
 
 
@@ -488,8 +432,8 @@ def test_live_rekeys_the_onto_base_action_in_place(blender):
     _pick(settings, obj, walk, obj, run, target='BASE', pick_n_by_sigma=False, n_components=3)
     assert blender.ops.pca_blend.bake() == {'FINISHED'}
     action = settings.result_action
-    keys = {key: co for key, co in _every_key(blender).items() if key[0] in ("walk", "run", "idle")}
-    before, tracks = _datablocks(blender), _nla_state(obj)
+    keys = {key: co for key, co in action_keys(blender.data.actions).items() if key[0] in ("walk", "run", "idle")}
+    before, tracks = _datablocks(blender), nla_state(obj)
     settings.live = True
     settings.n_components = 7
     assert live.rebake_if_live(blender.context), settings.live_status
@@ -498,7 +442,7 @@ def test_live_rekeys_the_onto_base_action_in_place(blender):
     assert action.name == expected.name and expected.name.endswith("n=7")
     track = obj.animation_data.nla_tracks[-1]
     assert (track.name, track.strips[0].name, track.strips[0].action) == (action.name, action.name, action)
-    assert _nla_state(obj)[:-1] == tracks[:-1] and _same_keys(keys, _every_key(blender))
+    assert nla_state(obj)[:-1] == tracks[:-1] and _same_keys(keys, action_keys(blender.data.actions))
     assert_same_motion(targets.result_clip(obj, action), expected)
     assert settings.live_status.startswith(f"Live: '{action.name}'")
 
@@ -528,10 +472,10 @@ def test_live_never_rekeys_an_action_a_source_reads(blender):
     _pick(settings, obj, walk, obj, run, target='BASE')
     blender.ops.pca_blend.bake()
     settings.action_b = settings.result_action  # the blend blended again: now a source
-    keys = _every_key(blender)
+    keys = action_keys(blender.data.actions)
     settings.live = True
     assert not live.rebake_if_live(blender.context)
-    assert "bake a result" in settings.live_status and _identical(keys, _every_key(blender))
+    assert "bake a result" in settings.live_status and same_keys(keys, action_keys(blender.data.actions))
 
 
 def test_live_after_the_target_changed_asks_for_a_bake(blender):
@@ -541,11 +485,11 @@ def test_live_after_the_target_changed_asks_for_a_bake(blender):
     settings = blender.context.scene.pca_blend
     _pick(settings, obj, walk, obj, run, target='NEW')
     blender.ops.pca_blend.bake()
-    keys = _every_key(blender)
+    keys = action_keys(blender.data.actions)
     settings.target = 'BASE'
     settings.live = True
     assert not live.rebake_if_live(blender.context)
-    assert "bake a result" in settings.live_status and _identical(keys, _every_key(blender))
+    assert "bake a result" in settings.live_status and same_keys(keys, action_keys(blender.data.actions))
 
 
 def test_live_rekeys_a_new_armatures_action_in_place_on_the_rigs_timeline(blender):
@@ -572,10 +516,10 @@ def test_a_rig_in_nla_tweak_mode_is_refused_by_name_and_keeps_everything(blender
     settings = blender.context.scene.pca_blend
     _pick(settings, obj, walk, obj, run, target='BASE')
     obj.animation_data.use_tweak_mode = True  # editing the top strip ('idle') in place
-    before, keys = _datablocks(blender), _every_key(blender)
+    before, keys = _datablocks(blender), action_keys(blender.data.actions)
     with pytest.raises(RuntimeError, match="armature 'gltf_rig' is in NLA tweak mode: leave it"):
         blender.ops.pca_blend.bake()
-    assert _datablocks(blender) == before and _identical(keys, _every_key(blender))
+    assert _datablocks(blender) == before and same_keys(keys, action_keys(blender.data.actions))
     obj.animation_data.use_tweak_mode = False
 
 

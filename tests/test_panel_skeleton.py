@@ -11,13 +11,6 @@ properties = pytest.importorskip("pca_blend.blender.properties")
 pytestmark = pytest.mark.blender
 
 
-@pytest.fixture
-def imported(scene, samples, bpy_module):
-    path_a, path_b = samples
-    assert bpy_module.ops.pca_blend.import_pair(filepath_a=str(path_a), filepath_b=str(path_b)) == {'FINISHED'}
-    return scene.pca_blend
-
-
 def _run(operator_class, context):
     """An operator's execute with a stand-in self that records its reports."""
     reports = []

@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 from helpers import max_rotation_difference_deg
-from rig_fixtures import BONE_NAMES, ROOT, RigSpec, key_motion, make_motion, make_rig, posed_heads
+from rig_fixtures import (BONE_NAMES, FRAMES, MIXED, POSITION_TOLERANCE, ROOT, ROTATION_TOLERANCE_DEG, RigSpec,
+                          key_motion, make_motion, make_rig, posed_heads)
 from pca_blend.core.errors import PcaBlendError
 from pca_blend.core.motion.kinematics import joint_transforms
 from pca_blend.core.motion.skeletons import check_same_layout, conformed
@@ -20,13 +21,6 @@ from pca_blend.core.rotations.so3 import geodesic_angle
 
 pytestmark = pytest.mark.blender
 
-ROTATION_TOLERANCE_DEG = 0.05
-POSITION_TOLERANCE = 1e-5  # armature units; the rigs are about 1.7 tall
-FRAMES = 24
-
-MIXED = {"Hips": "ZXY", "Spine": "QUATERNION", "Neck": "AXIS_ANGLE", "Head": "YZX", "LeftArm": "XZY",
-         "LeftForeArm": "ZYX", "RightArm": "YXZ", "RightForeArm": "QUATERNION", "LeftUpLeg": "AXIS_ANGLE",
-         "LeftLeg": "XYZ", "LeftFoot": "YXZ"}
 SPECS = {
     "quaternion": RigSpec(modes="QUATERNION"),
     "axis-angle": RigSpec(modes="AXIS_ANGLE", roll_seed=4),

@@ -3,6 +3,8 @@
 import numpy as np
 import pytest
 
+from helpers import fox_action, import_fox
+from rig_fixtures import posed_heads
 from pca_blend.core.motion.kinematics import joint_transforms
 
 pytestmark = pytest.mark.blender
@@ -13,25 +15,7 @@ POSITION_TOLERANCE = 1e-4  # the Fox is about 100 units long: 1e-6 of its size
 @pytest.fixture
 def fox(rigs, empty_blender):
     """The Fox imported with Blender's glTF importer into a fresh 24 fps scene."""
-    path = rigs / "Fox.glb"
-    if not path.is_file():
-        pytest.skip(f"{path} is missing")
-    empty_blender.ops.import_scene.gltf(filepath=str(path))
-    return empty_blender.data.objects["root"]
-
-
-def _action(bpy, name):
-    """The glTF importer names actions after the animation (4.2 adds the object: 'Walk_root')."""
-    return next(a for a in bpy.data.actions if a.name in (name, f"{name}_root"))
-
-
-def _posed_heads(bpy, obj, frames):
-    heads = []
-    for frame in frames:
-        whole = int(np.floor(frame))
-        bpy.context.scene.frame_set(whole, subframe=float(frame - whole))
-        heads.append([tuple(pose_bone.head) for pose_bone in obj.pose.bones])
-    return np.array(heads)
+    return import_fox(empty_blender, rigs)
 
 
 def test_the_fox_lists_its_three_actions(fox, bpy_module):
@@ -50,7 +34,7 @@ def test_the_fox_walk_and_run_read_at_their_own_times_as_blender_poses_them(fox,
     from pca_blend.blender import channels, compat
     from pca_blend.blender.rigs import file_axes
 
-    action = _action(bpy_module, name)
+    action = fox_action(bpy_module, name)
     assigned = compat.assigned_action(fox)
     read = channels.read_action(fox, action)
     assert compat.assigned_action(fox) == assigned  # read without assigning
@@ -70,7 +54,7 @@ def test_the_fox_walk_and_run_read_at_their_own_times_as_blender_poses_them(fox,
     rows = [0, 5, 16, 17, frame_count - 1] if name == "Run" else [0, 6, 17]
     positions = joint_transforms(clip)[0][rows] @ file_axes().T
     order = [clip.skeleton.joint_index(pose_bone.name) for pose_bone in fox.pose.bones]
-    blender = _posed_heads(bpy_module, fox, read.frames[rows])
+    blender = posed_heads(bpy_module, fox, read.frames[rows])
     np.testing.assert_allclose(positions[:, order], blender, atol=POSITION_TOLERANCE)
     assert np.ptp(blender, axis=0).max() > 10.0  # it does move
 
