@@ -31,8 +31,24 @@ WORDS = ("{", "}", "ROOT", "JOINT", "End", "Site", "OFFSET", "CHANNELS", "MOTION
          "Zposition", "Hips", "\x1b", "٣", "9" * 400)
 
 
-def _pick(rng: np.random.Generator, values):
+def pick(rng: np.random.Generator, values):
     return values[int(rng.integers(len(values)))]
+
+
+def edit_word(rng: np.random.Generator, line: str, tokens) -> tuple[str, int, int]:
+    """The line with one word replaced by, deleted for, or preceded by one of `tokens`; and
+    which of those (0, 1, 2) at which word."""
+    words = line.split() or [""]
+    position = int(rng.integers(len(words)))
+    action = int(rng.integers(3))
+    token = pick(rng, tokens)
+    if action == 0:
+        words[position] = token
+    elif action == 1:
+        del words[position]
+    else:
+        words.insert(position, token)
+    return " ".join(words), action, position
 
 
 def _channels(rng: np.random.Generator, is_root: bool) -> tuple[str, ...]:
@@ -62,11 +78,11 @@ def random_skeleton(rng: np.random.Generator, max_joints: int = 40) -> Skeleton:
         while open_joints and rng.random() < 0.3:
             open_joints.pop()
         parent = open_joints[-1] if open_joints else (-1 if index == 0 else 0)
-        name = _pick(rng, NAMES) if rng.random() < 0.5 else f"j{index}"
+        name = pick(rng, NAMES) if rng.random() < 0.5 else f"j{index}"
         if name in used:
             name = f"{name}_{index}"
         used.add(name)
-        scale = _pick(rng, (0.0, 1.0, 10.0, 100.0)) if rng.random() < 0.2 else 10.0
+        scale = pick(rng, (0.0, 1.0, 10.0, 100.0)) if rng.random() < 0.2 else 10.0
         offset = np.zeros(3) if index == 0 else np.round(rng.normal(0.0, scale, 3), 3)
         site = np.round(rng.normal(0.0, 5.0, 3), 3) if rng.random() < 0.4 else None
         joints.append(Joint(name, parent, offset, _channels(rng, index == 0), site))
@@ -99,17 +115,17 @@ def random_motion(rng: np.random.Generator, skeleton: Skeleton, frame_count: int
 
 
 def _frames(rng: np.random.Generator) -> int:
-    return int(_pick(rng, (0, 1, 2, 3))) if rng.random() < 0.1 else int(rng.integers(4, 91))
+    return int(pick(rng, (0, 1, 2, 3))) if rng.random() < 0.1 else int(rng.integers(4, 91))
 
 
 def random_pair(rng: np.random.Generator) -> tuple[Clip, Clip]:
     """Two clips on one random skeleton, with their own frame counts and frame times; the
     second (the partner) always one a blend takes (its own skeleton aside)."""
     skeleton = random_skeleton(rng)
-    clip = Clip("a", skeleton, float(_pick(rng, FRAME_TIMES)), random_motion(rng, skeleton, _frames(rng)),
+    clip = Clip("a", skeleton, float(pick(rng, FRAME_TIMES)), random_motion(rng, skeleton, _frames(rng)),
                 source="random_a.bvh")
     # The partner is always a clip a blend takes, so that a refusal is about the file.
-    partner_time = float(_pick(rng, [t for t in FRAME_TIMES if MIN_FRAME_TIME <= t <= MAX_FRAME_TIME]))
+    partner_time = float(pick(rng, [t for t in FRAME_TIMES if MIN_FRAME_TIME <= t <= MAX_FRAME_TIME]))
     partner = Clip("b", skeleton, partner_time, random_motion(rng, skeleton, int(rng.integers(4, 91))),
                    source="random_b.bvh")
     return clip, partner
@@ -152,17 +168,7 @@ def _word_edit(rng: np.random.Generator, data: bytes) -> tuple[bytes, str]:
     # Half the edits land in the hierarchy, where they change the structure.
     index = int(rng.integers(header + 3)) if rng.random() < 0.5 else int(rng.integers(len(lines)))
     index = min(index, len(lines) - 1)
-    words = lines[index].split() or [""]
-    position = int(rng.integers(len(words)))
-    action = int(rng.integers(3))
-    word = _pick(rng, WORDS)
-    if action == 0:
-        words[position] = word
-    elif action == 1:
-        del words[position]
-    else:
-        words.insert(position, word)
-    lines[index] = " ".join(words)
+    lines[index], action, position = edit_word(rng, lines[index], WORDS)
     label = f"{('replace', 'delete', 'insert')[action]} word {position} of line {index + 1}"
     return "\n".join(lines).encode("utf-8", "surrogateescape"), label
 

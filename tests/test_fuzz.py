@@ -26,7 +26,7 @@ import numpy as np
 import pytest
 
 from conftest import ROOT, SAMPLE_DIR, mocap_dir
-from fuzz_generated import _byte_edit, clip_bytes, damaged, extra_joints_pair, random_pair
+from fuzz_generated import _byte_edit, clip_bytes, damaged, edit_word, extra_joints_pair, pick, random_pair
 from pca_blend.core.method.blend import blend_clips
 from pca_blend.core.io.bvh import MAX_MAGNITUDE, format_bvh, parse_bvh, read_bvh
 from pca_blend.core.motion.clip import MAX_FRAME_TIME, MIN_FRAME_TIME, Clip
@@ -107,13 +107,6 @@ def _rng(*key) -> np.random.Generator:
     return np.random.default_rng(zlib.crc32(repr(key).encode()))
 
 
-def _pick(rng: np.random.Generator, values):
-    return values[int(rng.integers(len(values)))]
-
-
-# --- mutations: each returns (label, bytes) cases -----------------------------------------
-
-
 def truncate_bytes(anatomy: Anatomy, rng, count=10):
     data = anatomy.text.encode()
     cuts = sorted({int(c) for c in rng.integers(0, len(data), count)})
@@ -128,8 +121,8 @@ def truncate_lines(anatomy: Anatomy, rng, count=8):
 
 
 def _frame_value(anatomy: Anatomy, rng, value: str, columns=None):
-    line = int(_pick(rng, anatomy.frame_lines))
-    column = int(_pick(rng, columns if columns is not None else np.arange(anatomy.clip.skeleton.channel_count)))
+    line = int(pick(rng, anatomy.frame_lines))
+    column = int(pick(rng, columns if columns is not None else np.arange(anatomy.clip.skeleton.channel_count)))
 
     def edit(words):
         words[column] = value
@@ -140,7 +133,7 @@ def _frame_value(anatomy: Anatomy, rng, value: str, columns=None):
 
 
 def _offset_value(anatomy: Anatomy, rng, value: str):
-    line = int(_pick(rng, anatomy.offset_lines))
+    line = int(pick(rng, anatomy.offset_lines))
     axis = int(rng.integers(1, 4))
 
     def edit(words):
@@ -167,7 +160,7 @@ def huge_values(anatomy: Anatomy, rng):
 def wrong_value_counts(anatomy: Anatomy, rng, count=6):
     cases = []
     for index in range(count):
-        line = int(_pick(rng, anatomy.frame_lines))
+        line = int(pick(rng, anatomy.frame_lines))
         if index % 2:
             text = anatomy.edit_words(line, lambda words: words[:-1])
             cases.append((f"one value less on line {line + 1}", text.encode()))
@@ -196,7 +189,7 @@ def _with_frames(anatomy: Anatomy, frame_lines: list[int], declared: int) -> str
 
 
 def empty_and_one_frame(anatomy: Anatomy, rng):
-    one = [int(_pick(rng, anatomy.frame_lines))]
+    one = [int(pick(rng, anatomy.frame_lines))]
     return [("Frames: 0", _with_frames(anatomy, [], 0).encode()),
             ("exactly one frame", _with_frames(anatomy, one, 1).encode()),
             ("Frames: 0 but frame lines follow", _with_frames(anatomy, anatomy.frame_lines, 0).encode())]
@@ -235,9 +228,9 @@ def duplicate_joint_names(anatomy: Anatomy, rng, count=3):
     names = anatomy.clip.skeleton.joint_names
     cases = []
     for _ in range(count):
-        line = int(_pick(rng, anatomy.joint_lines[1:]))
+        line = int(pick(rng, anatomy.joint_lines[1:]))
         own = anatomy.lines[line].split()[1]
-        other = _pick(rng, [n for n in names if n != own])
+        other = pick(rng, [n for n in names if n != own])
         text = anatomy.edit_words(line, lambda words: [words[0], other])
         cases.append((f"joint '{own}' renamed '{other}'", text.encode()))
     return cases
@@ -246,7 +239,7 @@ def duplicate_joint_names(anatomy: Anatomy, rng, count=3):
 def unknown_channels(anatomy: Anatomy, rng):
     cases = []
     for name in ("Wrotation", "Xrot", "rotation", "Xposition2", "Xrotation,"):
-        line = int(_pick(rng, anatomy.channel_lines))
+        line = int(pick(rng, anatomy.channel_lines))
 
         def edit(words):
             words[int(rng.integers(2, len(words)))] = name
@@ -283,18 +276,8 @@ def token_havoc(anatomy: Anatomy, rng, count=30):
         for _ in range(edits):
             # Half the edits land in the hierarchy, where they change the structure.
             index = int(rng.integers(anatomy.frame_time_line + 1) if rng.random() < 0.5
-                        else _pick(rng, anatomy.frame_lines))
-            words = lines[index].split() or [""]
-            position = int(rng.integers(len(words)))
-            action = int(rng.integers(3))
-            token = _pick(rng, HAVOC)
-            if action == 0:
-                words[position] = token
-            elif action == 1:
-                del words[position]
-            else:
-                words.insert(position, token)
-            anatomy.with_line(lines, index, " ".join(words))
+                        else pick(rng, anatomy.frame_lines))
+            anatomy.with_line(lines, index, edit_word(rng, lines[index], HAVOC)[0])
         cases.append((f"havoc {case}", "".join(lines).encode()))
     return cases
 
@@ -320,7 +303,7 @@ def valid_but_extreme(anatomy: Anatomy, rng):
     """Files the reader accepts that push the blend: values at the limit, no variance at all,
     gimbal lock, ±180° flips, two frames, extreme frame times, frames dropped."""
     motion, rotations = anatomy.degrees(), anatomy.rotation_columns
-    column = int(_pick(rng, rotations))
+    column = int(pick(rng, rotations))
     cases = []
 
     def case(label, values, frame_time=None):
