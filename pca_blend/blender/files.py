@@ -55,20 +55,7 @@ class LoadedFile:
         for name, armature in self.armatures.items():
             if armature == obj and name in self.frame_seconds:
                 return self.frame_seconds[name]
-        return _scene_seconds(scene)
-
-
-def _scene_seconds(scene: bpy.types.Scene) -> float:
-    return float(scene.render.fps_base) / float(scene.render.fps)
-
-
-def set_scene_seconds(scene: bpy.types.Scene, seconds: float) -> None:
-    """Give the scene the frame rate at which one frame lasts `seconds` (fps and fps_base)."""
-    if abs(_scene_seconds(scene) - seconds) <= 1e-12 * seconds:
-        return
-    rate = 1.0 / seconds
-    scene.render.fps = max(1, int(round(rate)))
-    scene.render.fps_base = scene.render.fps / rate
+        return rigs.scene_seconds(scene)
 
 
 @contextlib.contextmanager
@@ -112,7 +99,7 @@ def _import_scene_file(context: bpy.types.Context, path: str, kind: str) -> Load
     for obj in bpy.data.objects:
         if obj not in objects and obj.type == 'ARMATURE':
             loaded.armatures[obj.name] = obj
-            loaded.frame_seconds[obj.name] = _scene_seconds(context.scene)
+            loaded.frame_seconds[obj.name] = rigs.scene_seconds(context.scene)
     loaded.actions = {action.name: action for action in bpy.data.actions if action not in actions}
     return loaded
 
@@ -131,7 +118,7 @@ def _open_blend(context: bpy.types.Context, path: str) -> LoadedFile:
             loaded.armatures[obj.name] = obj
             scenes = [bpy.context.scene] + list(bpy.data.scenes)
             scene = next((s for s in scenes if obj.name in s.objects), bpy.context.scene)
-            loaded.frame_seconds[obj.name] = _scene_seconds(scene)
+            loaded.frame_seconds[obj.name] = rigs.scene_seconds(scene)
     loaded.actions = {action.name: action for action in bpy.data.actions if action.library is None}
     return loaded
 
@@ -149,7 +136,7 @@ def _blend_rates(path: str) -> tuple[dict[str, float], float | None]:
     first = None
     try:
         for scene in (s for s in target.scenes if s is not None):
-            seconds = _scene_seconds(scene)
+            seconds = rigs.scene_seconds(scene)
             first = seconds if first is None else first
             for obj in scene.objects:
                 rates.setdefault(obj.name, seconds)
@@ -351,9 +338,9 @@ def read_pair(context: bpy.types.Context, loaded_a: LoadedFile, loaded_b: Loaded
     for loaded, source, clip in ((loaded_a, source_a, read.clip_a), (loaded_b, source_b, read.clip_b)):
         if not rigs.has_stored_skeleton(source.obj):  # read at the scene's rate: its file's may differ
             clip = replace(clip, frame_time=clip.frame_time * loaded.seconds_per_frame(source.obj, scene)
-                           / _scene_seconds(scene))
+                           / rigs.scene_seconds(scene))
         clips.append(clip.with_motion(clip.motion, source=_clip_source(loaded, source)))
     base_loaded, base_source = (loaded_a, source_a) if base == "a" else (loaded_b, source_b)
     if not rigs.has_stored_skeleton(base_source.obj):
-        set_scene_seconds(scene, base_loaded.seconds_per_frame(base_source.obj, scene))
+        rigs.set_scene_seconds(scene, base_loaded.seconds_per_frame(base_source.obj, scene))
     return replace(read, clip_a=clips[0], clip_b=clips[1])

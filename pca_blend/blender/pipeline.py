@@ -290,9 +290,7 @@ def scene_frame_count(base_clip: Clip, clips) -> int:
 
 def set_scene_timing(scene: bpy.types.Scene, clip: Clip, frame_count: int) -> None:
     """Scene frame rate from the clip's frame time (as the importer does), range 1..frame_count."""
-    fps = 1.0 / clip.frame_time
-    scene.render.fps = max(1, int(round(fps)))
-    scene.render.fps_base = scene.render.fps / fps
+    rigs.set_scene_seconds(scene, clip.frame_time)
     scene.frame_start = 1
     scene.frame_end = max(1, frame_count)
 

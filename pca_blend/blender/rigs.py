@@ -190,7 +190,23 @@ def seconds_per_frame(obj: bpy.types.Object, scene: bpy.types.Scene) -> float:
     pca_blend imported it (one key per file frame), else the scene's (fps and fps_base)."""
     if has_stored_skeleton(obj):
         return stored_skeleton(obj)[1]
+    return scene_seconds(scene)
+
+
+def scene_seconds(scene: bpy.types.Scene) -> float:
+    """What one frame of the scene lasts (fps and fps_base)."""
     return float(scene.render.fps_base) / float(scene.render.fps)
+
+
+def set_scene_seconds(scene: bpy.types.Scene, seconds: float) -> None:
+    """Give the scene the frame rate at which one frame lasts `seconds` (an integer fps and
+    the fps_base that makes it exact, as Blender's BVH importer sets them); a scene already
+    at that rate is left as it is."""
+    if abs(scene_seconds(scene) - seconds) <= 1e-12 * seconds:
+        return
+    rate = 1.0 / seconds
+    scene.render.fps = max(1, int(round(rate)))
+    scene.render.fps_base = scene.render.fps / rate
 
 
 def rest_rotations(obj: bpy.types.Object, skeleton: Skeleton) -> np.ndarray:
