@@ -664,6 +664,23 @@ def test_the_root_acceleration_of_a_steady_bob_is_its_amplitude_times_its_freque
     assert abs(acceleration.max() - amplitude * omega**2) < 1e-3 * amplitude * omega**2
 
 
+
+@pytest.mark.parametrize("bob, compared", [(0.0, False), (1e-13, False), (1e-3, True)])
+def test_the_acceleration_ratio_needs_a_base_root_that_moves_up_and_down(bob, compared):
+    # A base root gliding at one height (to rounding) has no acceleration to compare with: no
+    # ratio, rather than the result's bob divided by round-off.
+    c = samples_result()
+    motion = c.base.motion.copy()
+    frames = np.arange(c.base.frame_count)
+    motion[:, 1] = 90.0 + bob * np.random.default_rng(7).standard_normal(len(frames))
+    glide = c.base.with_motion(motion)
+    figures = lock_figures(glide, c.inputs, c.result, c.lock, c.feet)
+    assert (figures["base_root_acceleration_p95"] > 0.0) == (bob > 0.0)
+    if compared:
+        assert figures["root_acceleration_ratio"] == figures["root_acceleration_p95"] / figures["base_root_acceleration_p95"]
+    else:
+        assert figures["root_acceleration_ratio"] is None
+
 # -- the target ------------------------------------------------------------------------
 
 

@@ -2,7 +2,9 @@
 
 - Root acceleration: the 95th percentile of |d²h/dt²| of the motion root's world height h
   (along the up axis), second differences, file units per s². The lock's root drop adds to
-  the base's own; the figure is given for the result and for the base clip.
+  the base's own; the figure is given for the result and for the base clip, and their
+  ratio when the base's root moves up and down at all (above the round-off of its heights:
+  a root gliding at one height has no acceleration to compare with, the ratio is None).
 - Knee speed: the geodesic angle between the knee's local rotations on consecutive frames,
   per second (°/s), its maximum over the frames and the legs; for the result, the raw blend
   and each input on its own frames.
@@ -26,6 +28,8 @@ from ..motion.roots import top_joint
 from .footlock import FootLock
 
 ACCELERATION_PERCENTILE = 95.0
+# Round-off of a second difference of heights is about 4 eps |h|; FK adds a few eps per joint.
+ACCELERATION_ROUND_OFF = 64.0 * np.finfo(float).eps
 
 
 def root_vertical_acceleration(clip: Clip, root: int | None = None, up: str = "y") -> np.ndarray:
@@ -33,6 +37,14 @@ def root_vertical_acceleration(clip: Clip, root: int | None = None, up: str = "y
     root = top_joint(clip.skeleton) if root is None else root
     height = joint_transforms(clip, [root])[0][:, root] @ up_vector(up)
     return np.abs(np.diff(height, 2)) / clip.frame_time**2
+
+
+def acceleration_round_off(clip: Clip, root: int | None = None, up: str = "y") -> float:
+    """What `root_vertical_acceleration` can read from rounding alone, file units per s²."""
+    root = top_joint(clip.skeleton) if root is None else root
+    height = joint_transforms(clip, [root])[0][:, root] @ up_vector(up)
+    scale = float(np.abs(height).max(initial=0.0))
+    return ACCELERATION_ROUND_OFF * scale / clip.frame_time**2
 
 
 def knee_angular_speed(clip: Clip, feet: tuple[Foot, ...]) -> np.ndarray:
@@ -88,6 +100,7 @@ def lock_figures(base_clip: Clip, inputs: tuple[Clip, ...], raw_clip: Clip, lock
     result = locked.clip
     acceleration = _percentile(root_vertical_acceleration(result, root, up))
     base_acceleration = _percentile(root_vertical_acceleration(base_clip, root, up))
+    base_moves = base_acceleration > acceleration_round_off(base_clip, root, up)
     knee_inputs = [_max(knee_angular_speed(clip, _same_legs(clip, base_clip, feet))) for clip in inputs]
     knee_result = _max(knee_angular_speed(result, feet))
     knee_raw = _max(knee_angular_speed(raw_clip, feet))
@@ -99,7 +112,7 @@ def lock_figures(base_clip: Clip, inputs: tuple[Clip, ...], raw_clip: Clip, lock
     return {
         "root_acceleration_p95": acceleration,
         "base_root_acceleration_p95": base_acceleration,
-        "root_acceleration_ratio": acceleration / base_acceleration if base_acceleration > 0.0 else None,
+        "root_acceleration_ratio": acceleration / base_acceleration if base_moves else None,
         "root_drop_max": float(drop.max(initial=0.0)),
         "root_drop_max_leg_lengths": float(drop.max(initial=0.0)) / leg,
         "root_drop_frames": int(np.count_nonzero(drop > 0.0)),
