@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..blocks import blocks, leading_blocks
 from ..errors import PcaBlendError
 
 TAU = 2.0 * np.pi
@@ -69,10 +70,18 @@ def euler_to_matrix(angles: np.ndarray, order: str) -> np.ndarray:
     i, j, k = _axis_indices(order)
     if angles.shape[-1:] != (3,):
         raise PcaBlendError(f"Euler angles need 3 values in the last axis, got shape {angles.shape}")
+    matrices = np.empty(angles.shape[:-1] + (3, 3))
+    for part in leading_blocks(angles.shape[:-1]):
+        _euler_to_matrix_into(angles[part], (i, j, k), matrices[part])
+    return matrices
+
+
+def _euler_to_matrix_into(angles: np.ndarray, axes: tuple[int, int, int], matrices: np.ndarray) -> None:
+    """`euler_to_matrix` of one block, written into ``matrices``."""
     # Relabelling the axes (i, j, k) as (x, y, z) turns the product into Rx Ry Rz, whose
     # entries are written out below (far quicker than stacked 3x3 products). An odd
     # relabelling is a mirror, which turns every rotation the other way: hence the sign.
-    sign = _parity(i, j, k)
+    sign = _parity(*axes)
     cos = np.cos(angles)
     sin = sign * np.sin(angles)
     ca, cb, cc = cos[..., 0], cos[..., 1], cos[..., 2]
@@ -82,12 +91,10 @@ def euler_to_matrix(angles: np.ndarray, order: str) -> np.ndarray:
         (ca * sc + sa * sb * cc, ca * cc - sa * sb * sc, -sa * cb),
         (sa * sc - ca * sb * cc, sa * cc + ca * sb * sc, ca * cb),
     )
-    matrices = np.empty(angles.shape[:-1] + (3, 3))
-    axes = (i, j, k)  # entry (m, n) of the xyz product is entry (axes[m], axes[n]) of R
+    # entry (m, n) of the xyz product is entry (axes[m], axes[n]) of R
     for m in range(3):
         for n in range(3):
             matrices[..., axes[m], axes[n]] = product[m][n]
-    return matrices
 
 
 def matrix_to_euler(matrices: np.ndarray, order: str) -> np.ndarray:
@@ -99,19 +106,30 @@ def matrix_to_euler(matrices: np.ndarray, order: str) -> np.ndarray:
     matrices = np.asarray(matrices, dtype=float)
     if matrices.shape[-2:] != (3, 3):
         raise PcaBlendError(f"rotation matrices need shape (..., 3, 3), got {matrices.shape}")
-    i, j, k = _axis_indices(order)
+    axes = _axis_indices(order)
+    angles = np.empty(matrices.shape[:-1])
+    for part in leading_blocks(matrices.shape[:-2]):
+        _matrix_to_euler_into(matrices[part], axes, angles[part])
+    return angles
+
+
+def _matrix_to_euler_into(matrices: np.ndarray, axes: tuple[int, int, int], angles: np.ndarray) -> None:
+    """`matrix_to_euler` of one block, written into ``angles``."""
+    i, j, k = axes
     s = _parity(i, j, k)
     # For R = Ri(a) Rj(b) Rk(c):  R[i,k] = s sin b,  R[j,k] = -s sin a cos b,
     # R[k,k] = cos a cos b,  R[i,j] = -s cos b sin c,  R[i,i] = cos b cos c.
     cos_middle = np.hypot(matrices[..., i, i], matrices[..., i, j])
-    middle = np.arctan2(s * matrices[..., i, k], cos_middle)
+    angles[..., 1] = np.arctan2(s * matrices[..., i, k], cos_middle)
     first = np.arctan2(-s * matrices[..., j, k], matrices[..., k, k])
     last = np.arctan2(-s * matrices[..., i, j], matrices[..., i, i])
     # Gimbal lock: with c = 0, R[:, j] = Ri(a) e_j, so R[k,j] = s sin a and R[j,j] = cos a.
     locked = cos_middle < GIMBAL_EPSILON
-    first = np.where(locked, np.arctan2(s * matrices[..., k, j], matrices[..., j, j]), first)
-    last = np.where(locked, 0.0, last)
-    return np.stack([first, middle, last], axis=-1)
+    if np.any(locked):
+        first = np.where(locked, np.arctan2(s * matrices[..., k, j], matrices[..., j, j]), first)
+        last = np.where(locked, 0.0, last)
+    angles[..., 0] = first
+    angles[..., 2] = last
 
 
 def blender_mode_to_file_order(mode: str) -> str:
@@ -150,17 +168,24 @@ def unwrap(values: np.ndarray, axis: int = 0) -> np.ndarray:
     """Angles (radians) with the 2*pi jumps along ``axis`` (time) removed; first frame kept.
 
     Each value moves onto the branch nearest the one before it, as ``np.unwrap`` does (which
-    is several times slower on the large arrays of a bake).
+    is several times slower on the large arrays of a bake). A block of frames at a time, the
+    whole turns carried from one block to the next (sums of whole numbers: exact).
     """
     values = np.asarray(values, dtype=float)
-    if values.shape[axis] < 2:
+    if axis % max(values.ndim, 1) != 0:
+        return np.ascontiguousarray(np.moveaxis(unwrap(np.moveaxis(values, axis, 0)), 0, axis))
+    if values.shape[0] < 2:
         return values.copy()
-    turns = np.round(np.diff(values, axis=axis) / TAU)
-    shift = np.cumsum(turns, axis=axis)
-    result = values.copy()
-    head = [slice(None)] * values.ndim
-    head[axis] = slice(1, None)
-    result[tuple(head)] -= TAU * shift
+    result = np.empty(values.shape)
+    result[0] = values[0]
+    shift = np.zeros(values.shape[1:])
+    for part in blocks(values.shape[0] - 1, int(np.prod(values.shape[1:]))):
+        after = slice(part.start + 1, part.stop + 1)
+        turns = np.round((values[after] - values[part]) / TAU)
+        turns[0] += shift
+        np.cumsum(turns, axis=0, out=turns)
+        shift = turns[-1]
+        result[after] = values[after] - TAU * turns
     return result
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..blocks import blocks, leading_blocks
 from ..errors import PcaBlendError
 
 # Below this angle (radians) the series of sin(x)/x and (1 - cos x)/x^2 are used instead
@@ -19,7 +20,8 @@ _SMALL_ANGLE = 1e-4
 _NEAR_HALF_TURN = -0.99
 KARCHER_TOLERANCE = 1e-12  # METHOD.md: iterate until the step is below 1e-12 rad
 KARCHER_MAX_ITERATIONS = 200
-# Values (9 a rotation) per block of the Karcher mean's frames: a few MB, in the cache.
+# Values (9 a rotation) per block of the Karcher mean's frames, whose logs are summed a
+# block at a time (the grouping of that sum fixes the mean's last bits).
 _BLOCK_VALUES = 1 << 19
 
 
@@ -35,11 +37,19 @@ def exp(rotation_vectors: np.ndarray) -> np.ndarray:
     """(..., 3, 3) rotations of (..., 3) rotation vectors (Rodrigues' formula).
 
     ``I + a K + b K^2`` with K = hat(v), a = sin(x)/x, b = (1 - cos x)/x^2, written entry by
-    entry through K^2 = v v^T - x^2 I (no batch of 3 x 3 products: a million joint frames
-    take a fraction of a second)."""
+    entry through K^2 = v v^T - x^2 I (no batch of 3 x 3 products), a block of frames at a
+    time (`blocks`)."""
     vectors = np.asarray(rotation_vectors, dtype=float)
     if vectors.shape[-1:] != (3,):
         raise PcaBlendError(f"rotation vectors need 3 values in the last axis, got shape {vectors.shape}")
+    result = np.empty(vectors.shape[:-1] + (3, 3))
+    for part in leading_blocks(vectors.shape[:-1]):
+        _exp_into(vectors[part], result[part])
+    return result
+
+
+def _exp_into(vectors: np.ndarray, result: np.ndarray) -> None:
+    """`exp` of one block, written into ``result``."""
     x, y, z = vectors[..., 0], vectors[..., 1], vectors[..., 2]
     squared = x * x + y * y + z * z
     angle = np.sqrt(squared)
@@ -51,7 +61,6 @@ def exp(rotation_vectors: np.ndarray) -> np.ndarray:
     diagonal = 1.0 - b * squared
     bx, by, bz = b * x, b * y, b * z
     ax, ay, az = a * x, a * y, a * z
-    result = np.empty(vectors.shape[:-1] + (3, 3))
     result[..., 0, 0] = diagonal + bx * x
     result[..., 1, 1] = diagonal + by * y
     result[..., 2, 2] = diagonal + bz * z
@@ -62,7 +71,6 @@ def exp(rotation_vectors: np.ndarray) -> np.ndarray:
     result[..., 2, 0] = xz - ay
     result[..., 1, 2] = yz - ax
     result[..., 2, 1] = yz + ax
-    return result
 
 
 def _sin_cos_axis(rotations: np.ndarray):
@@ -86,13 +94,47 @@ def log(rotations: np.ndarray) -> np.ndarray:
     rotations = np.asarray(rotations, dtype=float)
     if rotations.shape[-2:] != (3, 3):
         raise PcaBlendError(f"rotations need shape (..., 3, 3), got {rotations.shape}")
+    vectors = np.empty(rotations.shape[:-1])
+    for part in leading_blocks(rotations.shape[:-2]):
+        _log_into(rotations[part], vectors[part])
+    return vectors
+
+
+def log_relative(reference: np.ndarray, rotations: np.ndarray) -> np.ndarray:
+    """(..., 3) ``log(reference^T rotations)``: (..., 3, 3) rotations relative to a (3, 3) or
+    (..., 3, 3) reference broadcast over their leading frames, a block at a time (the
+    relative rotations are never held whole)."""
+    inverse = np.swapaxes(np.asarray(reference, dtype=float), -1, -2)
+    rotations = np.asarray(rotations, dtype=float)
+    vectors = np.empty(rotations.shape[:-1])
+    for part in leading_blocks(rotations.shape[:-2]):
+        _log_into(inverse @ rotations[part], vectors[part])
+    return vectors
+
+
+def exp_from(reference: np.ndarray, rotation_vectors: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) ``reference exp(v)`` of (..., 3) rotation vectors, the (3, 3) or (..., 3, 3)
+    reference broadcast over their leading frames, a block at a time (the inverse of
+    `log_relative`)."""
+    reference = np.asarray(reference, dtype=float)
+    vectors = np.asarray(rotation_vectors, dtype=float)
+    if vectors.shape[-1:] != (3,):
+        raise PcaBlendError(f"rotation vectors need 3 values in the last axis, got shape {vectors.shape}")
+    result = np.empty(vectors.shape[:-1] + (3, 3))
+    for part in leading_blocks(vectors.shape[:-1]):
+        _exp_into(vectors[part], result[part])
+        np.matmul(reference, result[part], out=result[part])
+    return result
+
+
+def _log_into(rotations: np.ndarray, vectors: np.ndarray) -> None:
+    """`log` of one block, written into ``vectors``."""
     (x, y, z), sin, cos = _sin_cos_axis(rotations)
     angle = np.arctan2(sin, cos)
     small = angle < _SMALL_ANGLE
     safe_sin = np.where(small | (sin == 0.0), 1.0, sin)
     # angle / sin(angle), by its series where the angle is small.
     ratio = np.where(small, 1.0 + angle * angle / 6.0, angle / safe_sin)
-    vectors = np.empty(rotations.shape[:-1])
     vectors[..., 0] = x * ratio
     vectors[..., 1] = y * ratio
     vectors[..., 2] = z * ratio
@@ -109,14 +151,20 @@ def log(rotations: np.ndarray) -> np.ndarray:
         # The axis' sign is the skew part's where it has one (exactly at pi both signs are right).
         sign = np.where(np.sum(axis * skew, axis=-1) < 0.0, -1.0, 1.0)
         vectors[near_half_turn] = axis * (sign * angle[near_half_turn])[:, None]
-    return vectors
 
 
 def geodesic_angle(rotations_a: np.ndarray, rotations_b: np.ndarray) -> np.ndarray:
     """(...) angle in radians, in [0, pi], of the rotation taking ``rotations_a`` to ``rotations_b``."""
-    relative = np.swapaxes(np.asarray(rotations_a, dtype=float), -1, -2) @ np.asarray(rotations_b, dtype=float)
-    _, sin, cos = _sin_cos_axis(relative)
-    return np.arctan2(sin, cos)  # |log(relative)|, without the axis
+    rotations_a = np.asarray(rotations_a, dtype=float)
+    rotations_b = np.asarray(rotations_b, dtype=float)
+    shape = np.broadcast_shapes(rotations_a.shape[:-2], rotations_b.shape[:-2])
+    rotations_a = np.broadcast_to(rotations_a, shape + rotations_a.shape[-2:])
+    rotations_b = np.broadcast_to(rotations_b, shape + rotations_b.shape[-2:])
+    angles = np.empty(shape)
+    for part in leading_blocks(shape):
+        _, sin, cos = _sin_cos_axis(np.swapaxes(rotations_a[part], -1, -2) @ rotations_b[part])
+        angles[part] = np.arctan2(sin, cos)  # |log(relative)|, without the axis
+    return angles
 
 
 def nearest_rotation(matrices: np.ndarray) -> np.ndarray:
@@ -156,8 +204,7 @@ def karcher_mean(rotations: np.ndarray, *, tolerance: float = KARCHER_TOLERANCE,
     # Frames a block at a time: the relative rotations of a long clip are never held whole.
     block = max(1, _BLOCK_VALUES // max(1, parts[0][0].size))
     for _ in range(max_iterations):
-        inverse = np.swapaxes(mean, -1, -2)[None]
-        step = sum(log(inverse @ part[start:start + block]).sum(axis=0)
+        step = sum(log_relative(mean, part[start:start + block]).sum(axis=0)
                    for part in parts for start in range(0, part.shape[0], block)) / count
         mean = nearest_rotation(mean @ exp(step))  # re-orthonormalised: rounding must not pile up
         if float(np.max(np.linalg.norm(step, axis=-1), initial=0.0)) < tolerance:
@@ -193,9 +240,7 @@ def sample_rotations(rotations: np.ndarray, positions: np.ndarray, *, cyclic: bo
         high = np.minimum(low + 1, frame_count - 1)
     weight = (positions - low).reshape((-1,) + (1,) * (rotations.ndim - 3))
     result = np.empty((positions.shape[0],) + rotations.shape[1:])
-    block = max(1, _BLOCK_VALUES // max(1, rotations[0].size))  # a block at a time: no clip-long temporaries
-    for start in range(0, positions.shape[0], block):
-        part = slice(start, start + block)
+    for part in blocks(positions.shape[0], rotations[0].size // 9):  # no clip-long temporaries
         result[part] = slerp(rotations[low[part]], rotations[high[part]], weight[part])
     return result
 
