@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..align.modes import sample_frames
+from ..blocks import blocks
 from ..cleanup.limits import BlockBasis
 from ..errors import PcaBlendError
 from ..rotations import so3
@@ -73,13 +74,25 @@ class Poses:
         return int(self.angles.shape[0])
 
 
+def _order_groups(layout: Layout) -> list[tuple[str, list[int] | slice, np.ndarray]]:
+    """Each rotation order of the layout's joints with three channels: the order, those joints
+    (a slice where they are all of them, which indexes without a copy) and their columns."""
+    groups = []
+    for order in sorted(set(layout.orders)):
+        joints = [j for j, o in enumerate(layout.orders) if o == order]
+        chosen = slice(None) if len(joints) == len(layout.orders) else joints
+        groups.append((order, chosen, layout.triple_columns[joints]))
+    return groups
+
+
 def poses_from_angles(layout: Layout, angles: np.ndarray) -> Poses:
     """Poses whose rotations are the Euler channels' (file order, R = R_0 R_1 R_2)."""
     angles = np.asarray(angles, dtype=float)
     rotations = np.empty((angles.shape[0], len(layout.joints), 3, 3))
-    for order in set(layout.orders):
-        joints = [j for j, o in enumerate(layout.orders) if o == order]
-        rotations[:, joints] = euler_to_matrix(angles[:, layout.triple_columns[joints]], order)
+    groups = _order_groups(layout)
+    for part in blocks(angles.shape[0], len(layout.joints)):  # a block of frames at a time
+        for order, joints, columns in groups:
+            rotations[part, joints] = euler_to_matrix(angles[part][:, columns], order)
     return Poses(angles, rotations)
 
 
@@ -102,10 +115,11 @@ def nearest_angles(layout: Layout, rotations: np.ndarray, reference: np.ndarray)
     """(F, K) ``reference`` with each joint's triple replaced by the Euler triple of
     ``rotations`` nearest it (the same rotation, on the reference's branch)."""
     angles = np.array(reference, dtype=float)
-    for order in set(layout.orders):
-        joints = [j for j, o in enumerate(layout.orders) if o == order]
-        columns = layout.triple_columns[joints]
-        angles[:, columns] = nearest_triples(rotations[:, joints], order, angles[:, columns])
+    groups = _order_groups(layout)
+    for part in blocks(angles.shape[0], len(layout.joints)):  # a block of frames at a time
+        block = angles[part]
+        for order, joints, columns in groups:
+            block[:, columns] = nearest_triples(rotations[part, joints], order, block[:, columns])
     return angles
 
 
@@ -184,25 +198,28 @@ class TangentSpace:
 
     def encode(self, poses: Poses) -> np.ndarray:
         rows = np.array(poses.angles, dtype=float)
-        relative = np.swapaxes(self.means, -1, -2)[None] @ poses.rotations
-        rows[:, self.layout.triple_columns] = so3.log(relative)
+        columns = self.layout.triple_columns
+        for part in blocks(rows.shape[0], len(self.layout.joints)):  # a block of frames at a time
+            rows[part, columns] = so3.log_relative(self.means, poses.rotations[part])
         return rows
 
     def decode_rotations(self, rows: np.ndarray) -> np.ndarray:
         """(F, J3, 3, 3) the rotations R̄ exp(v) of `decode`, without its Euler channels (the
         figures need no more, and the channels cost more than the rotations)."""
         rows = np.asarray(rows, dtype=float)
-        return self.means[None] @ so3.exp(rows[:, self.layout.triple_columns])
+        rotations = np.empty((rows.shape[0], len(self.layout.joints), 3, 3))
+        columns = self.layout.triple_columns
+        for part in blocks(rows.shape[0], len(self.layout.joints)):  # a block of frames at a time
+            rotations[part] = so3.exp_from(self.means, rows[part][:, columns])
+        return rotations
 
     def decode(self, rows: np.ndarray) -> Poses:
         """Rotations R̄ exp(v); each joint's Euler channels continuous along time."""
         rows = np.asarray(rows, dtype=float)
         rotations = self.decode_rotations(rows)
         angles = np.array(rows, dtype=float)
-        for order in set(self.layout.orders):
-            joints = [j for j, o in enumerate(self.layout.orders) if o == order]
-            angles[:, self.layout.triple_columns[joints]] = make_continuous(
-                matrix_to_euler(rotations[:, joints], order), order)
+        for order, joints, columns in _order_groups(self.layout):
+            angles[:, columns] = make_continuous(matrix_to_euler(rotations[:, joints], order), order)
         return Poses(angles, rotations)
 
     def limit_basis(self, *rows: np.ndarray) -> BlockBasis:

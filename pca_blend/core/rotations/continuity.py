@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .euler import TAU, align_branch, check_order, matrix_to_euler, nearest_branch, twin_triples, unwrap, wrap
+from ..blocks import blocks, leading_blocks
 from ..errors import PcaBlendError
 
 # (joint name, rotation order in file order, indices into the rotation-column space)
@@ -50,20 +51,37 @@ def make_continuous(angles: np.ndarray, order: str) -> np.ndarray:
     check_order(order)
     if angles.ndim < 2 or angles.shape[-1] != 3:
         raise PcaBlendError(f"make_continuous needs angles of shape (F, 3) or (F, J, 3), got {angles.shape}")
-    twins = twin_triples(angles)
     if angles.shape[0] < 2:
         return angles.copy()
-    step = angles[1:] - angles[:-1]
-    first = np.abs(wrap(step[..., 0]))  # in [0, pi]; the twin's step there is pi minus it
-    last = np.abs(wrap(step[..., 2]))
-    middle_same = wrap(step[..., 1])  # own after own, and twin after twin
-    middle_switch = wrap(np.pi - angles[1:, ..., 1] - angles[:-1, ..., 1])  # own <-> twin
-    stay = first**2 + middle_same**2 + last**2
-    switch = (np.pi - first) ** 2 + middle_switch**2 + (np.pi - last) ** 2
-    takes_twin = np.cumsum(switch < stay, axis=0) % 2 == 1
-    chosen = angles.copy()
-    chosen[1:] = np.where(takes_twin[..., None], twins[1:], angles[1:])
-    return unwrap(chosen, axis=0)  # each channel on the branch nearest the frame before
+    # A block of frames at a time (core/blocks.py), carrying from one block to the next the
+    # count of switches, the last frame's chosen triple and the whole turns unwrapped so far.
+    result = np.empty(angles.shape)
+    result[0] = angles[0]
+    switches = np.zeros(angles.shape[1:-1], dtype=np.int64)
+    chosen_before = angles[0]
+    shift = np.zeros(angles.shape[1:])
+    for part in blocks(angles.shape[0] - 1, int(np.prod(angles.shape[1:-1]))):
+        before, after = angles[part], angles[part.start + 1:part.stop + 1]
+        step = after - before
+        first = np.abs(wrap(step[..., 0]))  # in [0, pi]; the twin's step there is pi minus it
+        last = np.abs(wrap(step[..., 2]))
+        middle_same = wrap(step[..., 1])  # own after own, and twin after twin
+        middle_switch = wrap(np.pi - after[..., 1] - before[..., 1])  # own <-> twin
+        stay = first**2 + middle_same**2 + last**2
+        switch = (np.pi - first) ** 2 + middle_switch**2 + (np.pi - last) ** 2
+        counts = np.cumsum(switch < stay, axis=0) + switches
+        switches = counts[-1]
+        chosen = np.where((counts % 2 == 1)[..., None], twin_triples(after), after)
+        # Each channel on the branch nearest the frame before (`unwrap`, carried over).
+        turns = np.empty(chosen.shape)
+        turns[0] = np.round((chosen[0] - chosen_before) / TAU)
+        turns[1:] = np.round((chosen[1:] - chosen[:-1]) / TAU)
+        turns[0] += shift
+        np.cumsum(turns, axis=0, out=turns)
+        shift = turns[-1]
+        chosen_before = chosen[-1]
+        result[part.start + 1:part.stop + 1] = chosen - TAU * turns
+    return result
 
 
 def match_branch(reference: np.ndarray, other: np.ndarray) -> tuple[np.ndarray, bool | np.ndarray]:
@@ -93,11 +111,19 @@ def nearest_triples(matrices: np.ndarray, order: str, reference: np.ndarray) -> 
     """Euler triples (..., 3) of ``matrices`` nearest ``reference`` (..., 3), element by element:
     of the principal triple and its twin, each channel moved by whole turns to the reference,
     the one that lies closer."""
-    own = matrix_to_euler(matrices, order)
-    own = nearest_branch(own, reference)
-    twin = nearest_branch(twin_triples(own), reference)
-    closer_twin = np.sum((twin - reference) ** 2, axis=-1) < np.sum((own - reference) ** 2, axis=-1)
-    return np.where(closer_twin[..., None], twin, own)
+    matrices = np.asarray(matrices, dtype=float)
+    reference = np.asarray(reference, dtype=float)
+    shape = np.broadcast_shapes(matrices.shape[:-2], reference.shape[:-1])
+    matrices = np.broadcast_to(matrices, shape + (3, 3))
+    reference = np.broadcast_to(reference, shape + (3,))
+    result = np.empty(shape + (3,))
+    for part in leading_blocks(shape):  # a block of frames at a time (core/blocks.py)
+        target = reference[part]
+        own = nearest_branch(matrix_to_euler(matrices[part], order), target)
+        twin = nearest_branch(twin_triples(own), target)
+        closer_twin = np.sum((twin - target) ** 2, axis=-1) < np.sum((own - target) ** 2, axis=-1)
+        result[part] = np.where(closer_twin[..., None], twin, own)
+    return result
 
 
 def _twin_frames(chosen: np.ndarray, given: np.ndarray) -> np.ndarray:
