@@ -17,7 +17,7 @@ import numpy as np
 from ..errors import PcaBlendError
 from ..motion.axes import heights, horizontal
 from ..motion.clip import Clip, Skeleton
-from ..motion.kinematics import joint_transforms
+from ..motion.kinematics import joint_frames
 from ..motion.rest import rest_positions
 from .feet import SIDES, Foot, find_feet, leg_length  # noqa: F401  (re-exported)
 from .joint_names import side_and_part  # noqa: F401  (re-exported)
@@ -56,17 +56,18 @@ class FootSkate:
 
 def _feet_points(clip: Clip, feet: Sequence[Foot]) -> np.ndarray:
     """(F, len(feet), 2, 3) global ankle and toe points of each foot, one FK pass."""
-    positions, orientations = joint_transforms(clip, [j for foot in feet for j in (foot.ankle, foot.toe)])
+    transforms = joint_frames(clip, [j for foot in feet for j in (foot.ankle, foot.toe)])
     result = np.empty((clip.frame_count, len(feet), 2, 3))
     for k, foot in enumerate(feet):
-        result[:, k, 0] = positions[:, foot.ankle]
+        result[:, k, 0] = transforms[foot.ankle][0]
         if foot.toe is None:
-            result[:, k, 1] = positions[:, foot.ankle]
+            result[:, k, 1] = transforms[foot.ankle][0]
         elif foot.toe_end_site:
             site = np.asarray(clip.skeleton.joints[foot.toe].end_site, dtype=float)
-            result[:, k, 1] = positions[:, foot.toe] + orientations[:, foot.toe] @ site
+            position, orientation = transforms[foot.toe]
+            result[:, k, 1] = position + orientation @ site
         else:
-            result[:, k, 1] = positions[:, foot.toe]
+            result[:, k, 1] = transforms[foot.toe][0]
     return result
 
 

@@ -9,6 +9,7 @@ from collections.abc import Iterable
 
 import numpy as np
 
+from ..blocks import blocks
 from ..rotations.euler import axis_rotation, euler_to_matrix
 from ..motion.clip import POSITION_CHANNELS, ROTATION_CHANNELS, Clip
 
@@ -58,8 +59,24 @@ def joint_transforms(clip: Clip, joints: Iterable[int | None] | None = None) -> 
     Each joint of a clip is computed once (`_memo`): alignment, clean-up and figures ask for
     the same clips' feet, legs and root many times in one blend.
     """
+    known = joint_frames(clip, joints)
+    count = len(clip.skeleton.joints)
+    positions = np.empty((clip.frame_count, count, 3))
+    orientations = np.empty((clip.frame_count, count, 3, 3))
+    others = [index for index in range(count) if index not in known]
+    if others:  # written once, like every joint computed: no pass over the whole array first
+        positions[:, others] = np.nan
+        orientations[:, others] = np.nan
+    for index, (position, orientation) in known.items():
+        positions[:, index], orientations[:, index] = position, orientation
+    return positions, orientations
+
+
+def joint_frames(clip: Clip, joints: Iterable[int | None] | None = None) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+    """Joint index -> global position (F, 3) and orientation (F, 3, 3) of ``joints`` and their
+    ancestors (every joint for None; None entries skipped), as `joint_transforms` has them,
+    without its (F, J, ...) arrays: read-only arrays of the memo, one joint each."""
     skeleton = clip.skeleton
-    frame_count = clip.frame_count
     needed = range(len(skeleton.joints))
     if joints is not None:
         wanted = set()
@@ -68,32 +85,33 @@ def joint_transforms(clip: Clip, joints: Iterable[int | None] | None = None) -> 
                 wanted.add(joint)
                 joint = skeleton.joints[joint].parent
         needed = sorted(wanted)
-    fill = 0.0 if joints is None else np.nan
-    positions = np.full((frame_count, len(skeleton.joints), 3), fill)
-    orientations = np.full((frame_count, len(skeleton.joints), 3, 3), fill)
     known = _memo.joints_of(clip)
     # Joints come in file (depth-first) order, so a parent is always done before its children.
     for index in needed:
         if index not in known:
             known[index] = _joint_transform(clip, index, known.get(skeleton.joints[index].parent))
             _memo.added(clip, known[index])
-        positions[:, index], orientations[:, index] = known[index]
-    return positions, orientations
+    return {index: known[index] for index in needed}
 
 
 def _joint_transform(clip: Clip, index: int, parent: tuple[np.ndarray, np.ndarray] | None
                      ) -> tuple[np.ndarray, np.ndarray]:
-    """(F, 3) global position and (F, 3, 3) orientation of one joint from its parent's."""
+    """(F, 3) global position and (F, 3, 3) orientation of one joint from its parent's
+    (read-only: the memo keeps them), a block of frames at a time."""
     joint = clip.skeleton.joints[index]
     translation = np.broadcast_to(np.asarray(joint.offset, dtype=float), (clip.frame_count, 3)).copy()
     for column, channel in zip(clip.skeleton.channel_columns(index), joint.channels):
         if channel in POSITION_CHANNELS:
             translation[:, POSITION_CHANNELS.index(channel)] = clip.motion[:, column]
     local = local_rotations(clip, index)
-    if parent is None:
-        return translation, local
-    parent_position, parent_orientation = parent
-    return parent_position + (parent_orientation @ translation[:, :, None])[:, :, 0], parent_orientation @ local
+    if parent is not None:
+        parent_position, parent_orientation = parent
+        for part in blocks(clip.frame_count):
+            translation[part] = parent_position[part] + (parent_orientation[part] @ translation[part, :, None])[:, :, 0]
+            local[part] = parent_orientation[part] @ local[part]
+    translation.setflags(write=False)
+    local.setflags(write=False)
+    return translation, local
 
 
 class _Memo:
