@@ -25,13 +25,13 @@ from ..gait.feet import Foot, find_feet, gait_pair
 from ..motion.axes import UP_AXES, find_up_axis
 from ..motion.roots import motion_root
 from ..motion.skeletons import check_same_layout, rotation_columns_matching
-from ..rotations.continuity import make_continuous, match_branch, stabilise_pair
+from ..rotations.continuity import EulerRepair, make_continuous, match_branch, stabilise_pair
 from ..rotations.euler import align_branch, unwrap
 from ..rotations.conditioning import euler_warnings
 from ..rotations.spikes import repair_channel_spikes, repair_spikes, spikes_by_joint
 from .heading import apply_heading, remove_heading
 from .spaces import DEFAULT_SPACE, SPACES, EulerSpace, Layout, Poses, TangentSpace, joints_taken_from, layout_of, \
-    nearest_angles, poses_from_angles, sample_poses
+    nearest_angles, poses_from_angles, rows_taken_from, sample_poses
 
 BASES = ("a", "b")
 DEFAULT_BASE = "b"  # as in the paper: the result takes B's root translation
@@ -229,19 +229,9 @@ def prepare_pair(
             work_a, heading_a = remove_heading(clip_a, root, up)
             work_b, heading_b = remove_heading(clip_b, root, up)
             facing = Facing(root, up, heading_a if base == "a" else heading_b)
-    angles = (unwrap(work_a.rotations), unwrap(work_b.motion[:, b_columns]))
-
-    poses, spikes = [], []
-    for label, clip, values in (("A", clip_a, angles[0]), ("B", clip_b, angles[1])):
-        repaired, found = _repair_spikes(layout, poses_from_angles(layout, values))
-        poses.append(repaired)
-        for joint, frames in found.items():
-            spikes.append({"clip": label, "joint": joint, "frames": frames})
-            shown = ", ".join(str(f) for f in frames[:8]) + (" ..." if len(frames) > 8 else "")
-            notes.append(f"{label} ({clip.source or clip.name}): joint '{joint}' flips for single frames at "
-                         f"{shown} (capture glitches): the analysis uses the neighbouring frames' midpoint there")
-    stable_a, stable_b, repair = stabilise_pair(poses[0].angles, poses[1].angles, clip_a.skeleton.rotation_triples())
-    poses = [Poses(stable_a, poses[0].rotations), Poses(stable_b, poses[1].rotations)]
+    poses, spikes, repair = _analysis_poses(layout, (clip_a, clip_b), (work_a.rotations, work_b.motion[:, b_columns]),
+                                            notes)
+    del work_a, work_b  # only their poses are needed from here (a long clip's copies are large)
     warnings = _euler_warnings(layout, poses) if space == "euler" else []
     notes.extend(warnings)
 
@@ -251,26 +241,53 @@ def prepare_pair(
     notes.extend(pairing.warnings)
 
     slerp = space == "tangent"
-    fit_a = sample_poses(layout, poses[0], pairing.fit_a, cyclic=pairing.cyclic_a, slerp=slerp)
-    fit_b = sample_poses(layout, poses[1], pairing.fit_b, cyclic=pairing.cyclic_b, slerp=slerp)
-    base_poses, other_poses = (poses[0], poses[1]) if base == "a" else (poses[1], poses[0])
-    other_on_base = sample_poses(layout, other_poses, pairing.other_positions, cyclic=pairing.cyclic_other,
-                                 slerp=slerp)
-    a_on_base, b_on_base = (base_poses, other_on_base) if base == "a" else (other_on_base, base_poses)
+    # In the tangent space the encode replaces the sampled joints' Euler triples: not found.
+    fit_a = sample_poses(layout, poses[0], pairing.fit_a, cyclic=pairing.cyclic_a, slerp=slerp, euler=not slerp)
+    fit_b = sample_poses(layout, poses[1], pairing.fit_b, cyclic=pairing.cyclic_b, slerp=slerp, euler=not slerp)
     from_b, from_a = set(still_a) - set(still_b), set(still_b) - set(still_a)
     if from_b or from_a:
         fit_a = joints_taken_from(layout, fit_a, fit_b, from_b)
         fit_b = joints_taken_from(layout, fit_b, fit_a, from_a)
-        a_on_base = joints_taken_from(layout, a_on_base, b_on_base, from_b)
-        b_on_base = joints_taken_from(layout, b_on_base, a_on_base, from_a)
     rotation_space = TangentSpace.fit(layout, fit_a, fit_b) if space == "tangent" else EulerSpace(layout)
     encode = rotation_space.encode
+    # Each set of rows as soon as its poses are sampled, so that few are held at once; the
+    # base clip's own rows serve both as its every frame and as itself on its frames.
+    fit_rows = (encode(fit_a), encode(fit_b))
+    del fit_a, fit_b
+    a_all, b_all = encode(poses[0]), encode(poses[1])
+    other = poses[1] if base == "a" else poses[0]
+    del poses
+    other_on_base = encode(sample_poses(layout, other, pairing.other_positions, cyclic=pairing.cyclic_other,
+                                        slerp=slerp, euler=not slerp))
+    del other
+    a_on_base, b_on_base = (a_all, other_on_base) if base == "a" else (other_on_base, b_all)
+    if from_b or from_a:  # a joint's coordinates are its own columns: taken as the poses were above
+        a_on_base = rows_taken_from(layout, a_on_base, b_on_base, from_b)
+        b_on_base = rows_taken_from(layout, b_on_base, a_on_base, from_a)
     return PreparedPair(
-        clip_a, clip_b, base, rotation_space, pairing, encode(fit_a), encode(fit_b), encode(a_on_base),
-        encode(b_on_base), encode(poses[0]), encode(poses[1]), b_columns, up, root, facing, tuple(gaits),
-        euler_repairs=tuple(repair.labels), euler_warnings=tuple(warnings), input_spikes=tuple(spikes),
-        notes=tuple(notes),
+        clip_a, clip_b, base, rotation_space, pairing, *fit_rows, a_on_base, b_on_base, a_all, b_all, b_columns,
+        up, root, facing, tuple(gaits), euler_repairs=tuple(repair.labels), euler_warnings=tuple(warnings),
+        input_spikes=tuple(spikes), notes=tuple(notes),
     )
+
+
+def _analysis_poses(layout: Layout, clips: tuple[Clip, Clip], rotations: tuple[np.ndarray, np.ndarray],
+                    notes: list[str]) -> tuple[list[Poses], list[dict], EulerRepair]:
+    """Both clips' poses as the analysis reads them, from their (F, K) rotation channels in A's
+    column order: unwrapped, single-frame capture spikes repaired (said in ``notes``), Euler
+    triples continuous along time and B's on A's branch; the spikes found and the triples
+    repaired."""
+    poses, spikes = [], []
+    for label, clip, values in (("A", clips[0], rotations[0]), ("B", clips[1], rotations[1])):
+        repaired, found = _repair_spikes(layout, poses_from_angles(layout, unwrap(values)))
+        poses.append(repaired)
+        for joint, frames in found.items():
+            spikes.append({"clip": label, "joint": joint, "frames": frames})
+            shown = ", ".join(str(f) for f in frames[:8]) + (" ..." if len(frames) > 8 else "")
+            notes.append(f"{label} ({clip.source or clip.name}): joint '{joint}' flips for single frames at "
+                         f"{shown} (capture glitches): the analysis uses the neighbouring frames' midpoint there")
+    stable_a, stable_b, repair = stabilise_pair(poses[0].angles, poses[1].angles, clips[0].skeleton.rotation_triples())
+    return [Poses(stable_a, poses[0].rotations), Poses(stable_b, poses[1].rotations)], spikes, repair
 
 
 def _repair_spikes(layout: Layout, poses: Poses) -> tuple[Poses, dict[str, list[int]]]:

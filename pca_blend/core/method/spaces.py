@@ -133,10 +133,13 @@ def seam_row(layout: Layout, poses: Poses) -> np.ndarray:
     return row[0]
 
 
-def sample_poses(layout: Layout, poses: Poses, positions: np.ndarray, *, cyclic: bool, slerp: bool) -> Poses:
+def sample_poses(layout: Layout, poses: Poses, positions: np.ndarray, *, cyclic: bool, slerp: bool,
+                 euler: bool = True) -> Poses:
     """Poses at fractional frame positions: channels interpolated linearly (across the seam
     of a loop with `seam_row`), rotations by slerp where ``slerp`` (the tangent space) or as
-    the interpolated channels' rotations (the Euler space)."""
+    the interpolated channels' rotations (the Euler space). Without ``euler`` the slerped
+    rotations' joints keep the interpolated channels rather than the Euler triples of the
+    rotations: for a tangent space's `encode`, which replaces them."""
     positions = np.asarray(positions, dtype=float)
     if cyclic:
         count = poses.frame_count
@@ -148,7 +151,19 @@ def sample_poses(layout: Layout, poses: Poses, positions: np.ndarray, *, cyclic:
     if not slerp:
         return poses_from_angles(layout, angles)
     rotations = so3.sample_rotations(poses.rotations, positions, cyclic=cyclic)
-    return Poses(nearest_angles(layout, rotations, angles), rotations)
+    return Poses(nearest_angles(layout, rotations, angles) if euler else angles, rotations)
+
+
+def rows_taken_from(layout: Layout, rows: np.ndarray, source: np.ndarray, joints) -> np.ndarray:
+    """`joints_taken_from` on rows of a space (a joint's coordinates are its own columns in
+    every space): ``rows`` with the named joints' columns those of ``source``."""
+    names = set(joints)
+    columns = [k for k, label in enumerate(layout.labels) if label.rsplit(".", 1)[0] in names]
+    if not columns:
+        return rows
+    rows = rows.copy()
+    rows[:, columns] = source[:, columns]
+    return rows
 
 
 class EulerSpace:
