@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import PcaBlendError
-from ..rotations.so3 import geodesic_angle, karcher_mean, log, twist_angle
+from ..rotations.so3 import geodesic_angle, karcher_mean, log_relative, vector_twist_angle
 
 # Pops (issue 7): a turn over 2 x the inputs' largest turn at that frame time, plus 5 degrees.
 POP_SPEED_FACTOR = 2.0
@@ -73,22 +73,31 @@ class Pops:
         }
 
 
+def pop_thresholds_deg(a_on_base: np.ndarray, b_on_base: np.ndarray, frame_time: float,
+                       joint_count: int) -> np.ndarray:
+    """(J,) each joint's pop threshold, degrees per frame (`find_pops`): from the inputs alone,
+    so that several results of one pair are checked against the same ones."""
+    inputs = [_check_rotations(clip, name, joint_count) for clip, name in ((a_on_base, "A"), (b_on_base, "B"))]
+    if not frame_time > 0.0:
+        raise PcaBlendError(f"pops need a positive frame time, got {frame_time}")
+    input_speed = np.max([_turns_deg(clip).max(axis=0, initial=0.0) for clip in inputs], axis=0) / frame_time
+    return POP_SPEED_FACTOR * input_speed * frame_time + POP_ALLOWANCE_DEG
+
+
 def find_pops(result: np.ndarray, a_on_base: np.ndarray, b_on_base: np.ndarray, frame_time: float,
-              joint_names: list[str]) -> Pops:
+              joint_names: list[str], *, thresholds_deg: np.ndarray | None = None) -> Pops:
     """Pops of a result: "a frame where a joint of the result turns by more than 2 x the larger
     of the inputs' largest per-frame turn (after alignment, per second) plus 5 degrees".
 
     Per joint, the inputs' largest turn per second is the larger of A's and B's largest turn
     from one base frame to the next, over ``frame_time``; converted back to a turn per frame
     at ``frame_time``, times 2, plus 5 degrees, it is the threshold for that joint's turns.
+    ``thresholds_deg``, `pop_thresholds_deg` of the same inputs, saves finding them again.
     """
     joint_count = len(joint_names)
     result = _check_rotations(result, "result", joint_count)
-    inputs = [_check_rotations(clip, name, joint_count) for clip, name in ((a_on_base, "A"), (b_on_base, "B"))]
-    if not frame_time > 0.0:
-        raise PcaBlendError(f"pops need a positive frame time, got {frame_time}")
-    input_speed = np.max([_turns_deg(clip).max(axis=0, initial=0.0) for clip in inputs], axis=0) / frame_time
-    thresholds = POP_SPEED_FACTOR * input_speed * frame_time + POP_ALLOWANCE_DEG
+    thresholds = pop_thresholds_deg(a_on_base, b_on_base, frame_time, joint_count) if thresholds_deg is None \
+        else thresholds_deg
     named_thresholds = {name: float(t) for name, t in zip(joint_names, thresholds)}
     if result.shape[0] < 2:
         return Pops(0, {}, named_thresholds)
@@ -123,7 +132,7 @@ class HingeAxis:
     def bend_deg(self, rotations: np.ndarray) -> np.ndarray:
         """(...) the bend of (..., 3, 3) rotations of this joint: their twist about the axis,
         relative to the mean, degrees."""
-        return np.degrees(twist_angle(np.swapaxes(self.mean, -1, -2) @ rotations, self.axis))
+        return np.degrees(vector_twist_angle(log_relative(self.mean, rotations), self.axis))
 
 
 def hinge_axes(a: np.ndarray, b: np.ndarray, joint_names: list[str]) -> list[HingeAxis]:
@@ -141,13 +150,12 @@ def hinge_axes(a: np.ndarray, b: np.ndarray, joint_names: list[str]) -> list[Hin
     means = karcher_mean([a, b])
     found = []
     for j, name in enumerate(joint_names):  # a joint at a time: both clips' frames are never copied whole
-        relative = np.swapaxes(means[j], -1, -2) @ np.concatenate([a[:, j], b[:, j]])
-        vectors = log(relative)  # (F, 3)
+        vectors = np.concatenate([log_relative(means[j], a[:, j]), log_relative(means[j], b[:, j])])  # (F, 3)
         spread = vectors.T @ vectors / len(vectors)
         eigenvalues, eigenvectors = np.linalg.eigh(spread)
         total = float(eigenvalues.sum())
         axis = eigenvectors[:, -1]
-        bend = np.degrees(twist_angle(relative, axis))
+        bend = np.degrees(vector_twist_angle(vectors, axis))
         if bend.max() < -bend.min():
             axis, bend = -axis, -bend
         share = float(eigenvalues[-1]) / total if total > 0.0 else 0.0

@@ -9,7 +9,7 @@ from ..gait.contacts import foot_skate
 from ..motion.clip import Clip
 from ..rotations.so3 import geodesic_angle
 from .blend import BlendResult
-from .checks import find_pops, hinge_axes, hinge_excess, largest_channel_share
+from .checks import find_pops, hinge_axes, hinge_excess, largest_channel_share, pop_thresholds_deg
 from .pair import analysed_poses
 from .spaces import Poses
 
@@ -42,9 +42,10 @@ def _skate(clip: Clip, contacts, feet, up: str, exclude=None) -> dict:
     return {"leg_lengths_per_s": float(skate.leg_lengths_per_second), "units_per_s": float(skate.units_per_second)}
 
 
-def _pops(rotations: np.ndarray, a_on_base: np.ndarray, b_on_base: np.ndarray, pair) -> dict:
+def _pops(rotations: np.ndarray, a_on_base: np.ndarray, b_on_base: np.ndarray, pair, thresholds: np.ndarray) -> dict:
     """Frames where a joint turns far faster than either input does (`checks.find_pops`)."""
-    pops = find_pops(rotations, a_on_base, b_on_base, pair.base_clip.frame_time, list(pair.layout.joints))
+    pops = find_pops(rotations, a_on_base, b_on_base, pair.base_clip.frame_time, list(pair.layout.joints),
+                     thresholds_deg=thresholds)
     return pops.to_dict()
 
 
@@ -66,12 +67,22 @@ def blend_figures(result: BlendResult) -> dict:
     and what the clean-up did; the blend before clean-up ("raw") side by side."""
     pair = result.pair
     space = pair.space
+    decoded: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+    def rotations_of(rows: np.ndarray) -> np.ndarray:
+        """The rows' rotations, decoded once: the base's rows serve as both its every frame
+        and itself on its own frames."""
+        if id(rows) not in decoded:
+            decoded[id(rows)] = (rows, space.decode_rotations(rows))  # the rows kept: their id stays theirs
+        return decoded[id(rows)][1]
+
     # Rotations only: no figure reads the Euler channels, which cost more than the rotations.
-    a_on_base, b_on_base = space.decode_rotations(pair.a_on_base), space.decode_rotations(pair.b_on_base)
-    raw_poses = space.decode_rotations(result.rows)
+    a_on_base, b_on_base = rotations_of(pair.a_on_base), rotations_of(pair.b_on_base)
+    raw_poses = rotations_of(result.rows)
     final_poses = raw_poses if result.clip is result.raw_clip else analysed_poses(pair, result.clip).rotations
-    inputs = (space.decode_rotations(pair.a_all), space.decode_rotations(pair.b_all))  # every frame of A and B
+    inputs = (rotations_of(pair.a_all), rotations_of(pair.b_all))  # every frame of A and B
     axes = hinge_axes(*inputs, list(pair.layout.joints))
+    thresholds = pop_thresholds_deg(a_on_base, b_on_base, pair.base_clip.frame_time, len(pair.layout.joints))
     figures = {
         **_distances(final_poses, a_on_base, b_on_base),
         "geodesic_a_to_b_deg": _mean_geodesic_deg(a_on_base, b_on_base),
@@ -79,8 +90,8 @@ def blend_figures(result: BlendResult) -> dict:
         "space_rms_to_a_deg": _rms_deg(result.rows - pair.a_on_base),
         "space_rms_to_b_deg": _rms_deg(result.rows - pair.b_on_base),
         "raw": _distances(raw_poses, a_on_base, b_on_base),
-        "pops": _pops(final_poses, a_on_base, b_on_base, pair),
-        "raw_pops": _pops(raw_poses, a_on_base, b_on_base, pair),
+        "pops": _pops(final_poses, a_on_base, b_on_base, pair, thresholds),
+        "raw_pops": _pops(raw_poses, a_on_base, b_on_base, pair, thresholds),
         "hinges": _hinges(final_poses, pair, inputs, axes),
         "raw_hinges": _hinges(raw_poses, pair, inputs, axes),
         "largest_channel": dict(zip(("label", "share"), largest_channel_share(

@@ -247,7 +247,11 @@ def sample_rotations(rotations: np.ndarray, positions: np.ndarray, *, cyclic: bo
 
 def to_quaternions(rotations: np.ndarray) -> np.ndarray:
     """(..., 4) unit quaternions (w, x, y, z), w >= 0, of (..., 3, 3) rotations."""
-    vectors = log(rotations)
+    return _vector_quaternions(log(rotations))
+
+
+def _vector_quaternions(vectors: np.ndarray) -> np.ndarray:
+    """(..., 4) unit quaternions (w, x, y, z) of (..., 3) rotation vectors of angle <= pi."""
     angle = np.linalg.norm(vectors, axis=-1)
     axis = vectors / np.maximum(angle, 1e-300)[..., None]
     return np.concatenate([np.cos(angle / 2.0)[..., None], axis * np.sin(angle / 2.0)[..., None]], axis=-1)
@@ -256,7 +260,13 @@ def to_quaternions(rotations: np.ndarray) -> np.ndarray:
 def twist_angle(rotations: np.ndarray, axis: np.ndarray) -> np.ndarray:
     """(...) the angle in (-pi, pi] that (..., 3, 3) rotations turn about a unit ``axis`` (3,)
     or (..., 3): the twist of their swing-twist split, ``2 atan2(q_xyz . axis, q_w)``."""
-    quaternions = to_quaternions(rotations)
+    return vector_twist_angle(log(rotations), axis)
+
+
+def vector_twist_angle(rotation_vectors: np.ndarray, axis: np.ndarray) -> np.ndarray:
+    """(...) `twist_angle` of the rotations ``exp(v)`` of (..., 3) rotation vectors ``v`` of angle
+    at most pi (those `log` gives), from the vectors themselves (for a caller that has them)."""
+    quaternions = _vector_quaternions(np.asarray(rotation_vectors, dtype=float))
     along = np.sum(quaternions[..., 1:] * np.asarray(axis, dtype=float), axis=-1)
     twist = 2.0 * np.arctan2(along, quaternions[..., 0])
     return np.where(twist > np.pi, twist - 2.0 * np.pi, twist)
