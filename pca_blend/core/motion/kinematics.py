@@ -150,5 +150,5 @@ class _Memo:
             self.entries.pop((id(clip.motion), id(clip.skeleton)), None)
 
 
-MEMO_BYTES = 96 << 20
+MEMO_BYTES = 192 << 20
 _memo = _Memo(MEMO_BYTES)

@@ -106,9 +106,18 @@ def log_relative(reference: np.ndarray, rotations: np.ndarray) -> np.ndarray:
     relative rotations are never held whole)."""
     inverse = np.swapaxes(np.asarray(reference, dtype=float), -1, -2)
     rotations = np.asarray(rotations, dtype=float)
+    batch = rotations.shape[:-2]
     vectors = np.empty(rotations.shape[:-1])
-    for part in leading_blocks(rotations.shape[:-2]):
-        _log_into(inverse @ rotations[part], vectors[part])
+    tiled = _per_block(inverse, batch)
+    if tiled is None:
+        for part in leading_blocks(batch):
+            _log_into(inverse @ rotations[part], vectors[part])
+        return vectors
+    relative = np.empty(tiled.shape)
+    for part in leading_blocks(batch):
+        count = part.stop - part.start
+        np.matmul(tiled[:count], rotations[part], out=relative[:count])
+        _log_into(relative[:count], vectors[part])
     return vectors
 
 
@@ -120,11 +129,31 @@ def exp_from(reference: np.ndarray, rotation_vectors: np.ndarray) -> np.ndarray:
     vectors = np.asarray(rotation_vectors, dtype=float)
     if vectors.shape[-1:] != (3,):
         raise PcaBlendError(f"rotation vectors need 3 values in the last axis, got shape {vectors.shape}")
-    result = np.empty(vectors.shape[:-1] + (3, 3))
-    for part in leading_blocks(vectors.shape[:-1]):
-        _exp_into(vectors[part], result[part])
-        np.matmul(reference, result[part], out=result[part])
+    batch = vectors.shape[:-1]
+    result = np.empty(batch + (3, 3))
+    tiled = _per_block(reference, batch)
+    if tiled is None:
+        for part in leading_blocks(batch):
+            _exp_into(vectors[part], result[part])
+            np.matmul(reference, result[part], out=result[part])
+        return result
+    turns = np.empty(tiled.shape)
+    for part in leading_blocks(batch):
+        count = part.stop - part.start
+        _exp_into(vectors[part], turns[:count])
+        np.matmul(tiled[:count], turns[:count], out=result[part])
     return result
+
+
+def _per_block(reference: np.ndarray, batch: tuple[int, ...]) -> np.ndarray | None:
+    """A (3, 3) or (..., 3, 3) reference that repeats along the first axis of ``batch`` (the
+    frames), repeated over one block of it (`leading_blocks`) and contiguous, so that its
+    products with a block need no broadcasting; None where the reference has a frame axis
+    of its own (or the batch none)."""
+    if not batch or reference.ndim - 2 >= len(batch):
+        return None
+    first = next(iter(leading_blocks(batch)), slice(0, 0))
+    return np.ascontiguousarray(np.broadcast_to(reference, (first.stop - first.start,) + batch[1:] + (3, 3)))
 
 
 def _log_into(rotations: np.ndarray, vectors: np.ndarray) -> None:
@@ -161,8 +190,12 @@ def geodesic_angle(rotations_a: np.ndarray, rotations_b: np.ndarray) -> np.ndarr
     rotations_a = np.broadcast_to(rotations_a, shape + rotations_a.shape[-2:])
     rotations_b = np.broadcast_to(rotations_b, shape + rotations_b.shape[-2:])
     angles = np.empty(shape)
+    relative = np.empty((next(iter(leading_blocks(shape)), slice(0, 0)).stop,) + shape[1:] + (3, 3)) if shape \
+        else np.empty((3, 3))
     for part in leading_blocks(shape):
-        _, sin, cos = _sin_cos_axis(np.swapaxes(rotations_a[part], -1, -2) @ rotations_b[part])
+        buffer = relative[:part.stop - part.start] if shape else relative
+        np.matmul(np.swapaxes(rotations_a[part], -1, -2), rotations_b[part], out=buffer)
+        _, sin, cos = _sin_cos_axis(buffer)
         angles[part] = np.arctan2(sin, cos)  # |log(relative)|, without the axis
     return angles
 
@@ -238,10 +271,21 @@ def sample_rotations(rotations: np.ndarray, positions: np.ndarray, *, cyclic: bo
         positions = np.clip(positions, 0.0, frame_count - 1)
         low = np.floor(positions).astype(int)
         high = np.minimum(low + 1, frame_count - 1)
-    weight = (positions - low).reshape((-1,) + (1,) * (rotations.ndim - 3))
+    weight = (positions - low).reshape((-1,) + (1,) * (rotations.ndim - 2))
     result = np.empty((positions.shape[0],) + rotations.shape[1:])
-    for part in blocks(positions.shape[0], rotations[0].size // 9):  # no clip-long temporaries
-        result[part] = slerp(rotations[low[part]], rotations[high[part]], weight[part])
+    # slerp a block at a time into buffers of one block: no clip-long temporaries.
+    step = next(iter(blocks(positions.shape[0], rotations[0].size // 9)), slice(0, 0)).stop
+    start, end, relative = (np.empty((step,) + rotations.shape[1:]) for _ in range(3))
+    turn = np.empty((step,) + rotations.shape[1:-1])
+    for part in blocks(positions.shape[0], rotations[0].size // 9):
+        count = part.stop - part.start
+        np.take(rotations, low[part], axis=0, out=start[:count], mode="clip")  # in range: no check needed
+        np.take(rotations, high[part], axis=0, out=end[:count], mode="clip")
+        np.matmul(np.swapaxes(start[:count], -1, -2), end[:count], out=relative[:count])
+        _log_into(relative[:count], turn[:count])  # slerp: start exp(weight log(start^T end))
+        turn[:count] *= weight[part]
+        _exp_into(turn[:count], relative[:count])
+        np.matmul(start[:count], relative[:count], out=result[part])
     return result
 
 
