@@ -213,20 +213,14 @@ class TangentSpace:
 
     def encode(self, poses: Poses) -> np.ndarray:
         rows = np.array(poses.angles, dtype=float)
-        columns = self.layout.triple_columns
-        for part in blocks(rows.shape[0], len(self.layout.joints)):  # a block of frames at a time
-            rows[part, columns] = so3.log_relative(self.means, poses.rotations[part])
+        rows[:, self.layout.triple_columns] = so3.log_relative(self.means, poses.rotations)  # a block at a time
         return rows
 
     def decode_rotations(self, rows: np.ndarray) -> np.ndarray:
         """(F, J3, 3, 3) the rotations R̄ exp(v) of `decode`, without its Euler channels (the
         figures need no more, and the channels cost more than the rotations)."""
         rows = np.asarray(rows, dtype=float)
-        rotations = np.empty((rows.shape[0], len(self.layout.joints), 3, 3))
-        columns = self.layout.triple_columns
-        for part in blocks(rows.shape[0], len(self.layout.joints)):  # a block of frames at a time
-            rotations[part] = so3.exp_from(self.means, rows[part][:, columns])
-        return rotations
+        return so3.exp_from(self.means, rows[:, self.layout.triple_columns])  # a block at a time
 
     def decode(self, rows: np.ndarray) -> Poses:
         """Rotations R̄ exp(v); each joint's Euler channels continuous along time."""

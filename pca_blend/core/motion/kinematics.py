@@ -63,12 +63,11 @@ def joint_transforms(clip: Clip, joints: Iterable[int | None] | None = None) -> 
     count = len(clip.skeleton.joints)
     positions = np.empty((clip.frame_count, count, 3))
     orientations = np.empty((clip.frame_count, count, 3, 3))
-    others = [index for index in range(count) if index not in known]
-    if others:  # written once, like every joint computed: no pass over the whole array first
-        positions[:, others] = np.nan
-        orientations[:, others] = np.nan
-    for index, (position, orientation) in known.items():
-        positions[:, index], orientations[:, index] = position, orientation
+    for index in range(count):  # each entry written once, a joint at a time (no pass over the whole first)
+        if index in known:
+            positions[:, index], orientations[:, index] = known[index]
+        else:
+            positions[:, index], orientations[:, index] = np.nan, np.nan
     return positions, orientations
 
 

@@ -95,16 +95,35 @@ def match_branch(reference: np.ndarray, other: np.ndarray) -> tuple[np.ndarray, 
     reference = np.asarray(reference, dtype=float)
     other = np.asarray(other, dtype=float)
     target = reference.mean(axis=0)
-    costs, candidates = [], []
-    for triples in (other, twin_triples(other)):
-        mean = triples.mean(axis=0)
-        shifted = triples + (nearest_branch(mean, target) - mean)
-        costs.append(np.sum((target - shifted.mean(axis=0)) ** 2, axis=-1))
-        candidates.append(shifted)
+    # A block of frames at a time (core/blocks.py): the twins and the shifted triples are
+    # never held whole. Means as numpy takes them (a sum row after row, then / F), so the
+    # blocks' sums carry on from one block to the next.
+    if other.shape[0] == 0:  # nothing to move: no mean to match
+        return other.copy(), (False if other.ndim == 2 else np.zeros(other.shape[1:-1], dtype=bool))
+    parts = list(blocks(other.shape[0], int(np.prod(other.shape[1:-1]))))
+    kinds = (lambda block: block, twin_triples)
+    means = [_running_sum(kind(other[part]) for part in parts) / other.shape[0] for kind in kinds]
+    offsets = [nearest_branch(mean, target) - mean for mean in means]
+    shifted_means = [_running_sum(kind(other[part]) + offset for part in parts) / other.shape[0]
+                     for kind, offset in zip(kinds, offsets)]
+    costs = [np.sum((target - mean) ** 2, axis=-1) for mean in shifted_means]
     flipped = costs[1] < costs[0]
-    if other.ndim == 2:
-        return candidates[int(flipped)], bool(flipped)
-    return np.where(flipped[..., None], candidates[1], candidates[0]), flipped
+    result = np.empty(other.shape)
+    for part in parts:
+        if other.ndim == 2:
+            result[part] = kinds[int(flipped)](other[part]) + offsets[int(flipped)]
+        else:
+            result[part] = np.where(flipped[..., None], twin_triples(other[part]) + offsets[1], other[part] + offsets[0])
+    return result, (bool(flipped) if other.ndim == 2 else flipped)
+
+
+def _running_sum(blocks_of_rows) -> np.ndarray:
+    """The sum over axis 0 of consecutive blocks of rows (ndim >= 2), added row after row as
+    numpy adds the rows of one array: the same bits as the sum of the blocks joined."""
+    total = None
+    for rows in blocks_of_rows:
+        total = np.add.reduce(rows if total is None else np.concatenate([total[None], rows]), axis=0)
+    return total
 
 
 def nearest_triples(matrices: np.ndarray, order: str, reference: np.ndarray) -> np.ndarray:
