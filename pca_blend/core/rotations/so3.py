@@ -54,10 +54,14 @@ def _exp_into(vectors: np.ndarray, result: np.ndarray) -> None:
     squared = x * x + y * y + z * z
     angle = np.sqrt(squared)
     small = angle < _SMALL_ANGLE
-    safe = np.where(small, 1.0, angle)
-    # sin(x)/x and (1 - cos x)/x^2, by their series where x is small.
-    a = np.where(small, 1.0 - squared / 6.0 + squared * squared / 120.0, np.sin(safe) / safe)
-    b = np.where(small, 0.5 - squared / 24.0 + squared * squared / 720.0, (1.0 - np.cos(safe)) / (safe * safe))
+    if small.any():
+        safe = np.where(small, 1.0, angle)
+        # sin(x)/x and (1 - cos x)/x^2, by their series where x is small.
+        a = np.where(small, 1.0 - squared / 6.0 + squared * squared / 120.0, np.sin(safe) / safe)
+        b = np.where(small, 0.5 - squared / 24.0 + squared * squared / 720.0, (1.0 - np.cos(safe)) / (safe * safe))
+    else:  # the same values without the series (most blocks)
+        a = np.sin(angle) / angle
+        b = (1.0 - np.cos(angle)) / (angle * angle)
     diagonal = 1.0 - b * squared
     bx, by, bz = b * x, b * y, b * z
     ax, ay, az = a * x, a * y, a * z
@@ -80,7 +84,8 @@ def _sin_cos_axis(rotations: np.ndarray):
     z = 0.5 * (rotations[..., 1, 0] - rotations[..., 0, 1])
     sin = np.sqrt(x * x + y * y + z * z)
     trace = rotations[..., 0, 0] + rotations[..., 1, 1] + rotations[..., 2, 2]
-    cos = np.clip((trace - 1.0) / 2.0, -1.0, 1.0)
+    cos = (trace - 1.0) / 2.0
+    np.minimum(np.maximum(cos, -1.0, out=cos), 1.0, out=cos)  # np.clip's values, without its wrapper
     return (x, y, z), sin, cos
 
 
@@ -161,9 +166,13 @@ def _log_into(rotations: np.ndarray, vectors: np.ndarray) -> None:
     (x, y, z), sin, cos = _sin_cos_axis(rotations)
     angle = np.arctan2(sin, cos)
     small = angle < _SMALL_ANGLE
-    safe_sin = np.where(small | (sin == 0.0), 1.0, sin)
-    # angle / sin(angle), by its series where the angle is small.
-    ratio = np.where(small, 1.0 + angle * angle / 6.0, angle / safe_sin)
+    degenerate = small | (sin == 0.0)
+    if degenerate.any():
+        safe_sin = np.where(degenerate, 1.0, sin)
+        # angle / sin(angle), by its series where the angle is small.
+        ratio = np.where(small, 1.0 + angle * angle / 6.0, angle / safe_sin)
+    else:  # the same values without the series (most blocks)
+        ratio = angle / sin
     vectors[..., 0] = x * ratio
     vectors[..., 1] = y * ratio
     vectors[..., 2] = z * ratio
