@@ -84,8 +84,7 @@ def _sin_cos_axis(rotations: np.ndarray):
     z = 0.5 * (rotations[..., 1, 0] - rotations[..., 0, 1])
     sin = np.sqrt(x * x + y * y + z * z)
     trace = rotations[..., 0, 0] + rotations[..., 1, 1] + rotations[..., 2, 2]
-    cos = (trace - 1.0) / 2.0
-    np.minimum(np.maximum(cos, -1.0, out=cos), 1.0, out=cos)  # np.clip's values, without its wrapper
+    cos = np.minimum(np.maximum((trace - 1.0) / 2.0, -1.0), 1.0)  # np.clip's values, without its wrapper
     return (x, y, z), sin, cos
 
 
