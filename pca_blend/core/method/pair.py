@@ -28,7 +28,7 @@ from ..motion.skeletons import check_same_layout, rotation_columns_matching
 from ..rotations.continuity import EulerRepair, make_continuous, match_branch, stabilise_pair
 from ..rotations.euler import align_branch, unwrap
 from ..rotations.conditioning import euler_warnings
-from ..rotations.spikes import repair_channel_spikes, repair_spikes, spikes_by_joint
+from ..rotations.spikes import find_spikes, repair_channel_spikes, repair_spikes, spikes_by_joint
 from .heading import apply_heading, remove_heading
 from .spaces import DEFAULT_SPACE, SPACES, EulerSpace, Layout, Poses, TangentSpace, joints_taken_from, layout_of, \
     nearest_angles, poses_from_angles, rows_taken_from, sample_poses
@@ -293,7 +293,8 @@ def _analysis_poses(layout: Layout, clips: tuple[Clip, Clip], rotations: tuple[n
 def _repair_spikes(layout: Layout, poses: Poses) -> tuple[Poses, dict[str, list[int]]]:
     """Poses with single-frame capture spikes replaced by their neighbours' midpoint, and the
     frames repaired per joint (`rotations.spikes`)."""
-    rotations, found = repair_spikes(poses.rotations)
+    found = find_spikes(poses.rotations)
+    rotations = repair_spikes(poses.rotations, found)[0] if found.any() else poses.rotations  # no copy for none
     angles = poses.angles.copy()
     if found.any():
         frames = np.flatnonzero(found.any(axis=1))  # never the first: a spike has two neighbours

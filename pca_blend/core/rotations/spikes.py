@@ -96,11 +96,12 @@ def find_spikes(rotations: np.ndarray) -> np.ndarray:
     return _flag(steps, skips)
 
 
-def repair_spikes(rotations: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def repair_spikes(rotations: np.ndarray, spikes: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(F, J, 3, 3) rotations with each spike replaced by the slerp midpoint of its two
-    neighbours (which are never spikes themselves), and the (F, J) spikes."""
+    neighbours (which are never spikes themselves), and the (F, J) spikes (``spikes``, the
+    `find_spikes` of the same rotations, saves finding them again)."""
     rotations = _check_rotations(rotations)
-    spikes = find_spikes(rotations)
+    spikes = find_spikes(rotations) if spikes is None else np.asarray(spikes, dtype=bool)
     repaired = rotations.copy()
     frames, joints = np.nonzero(spikes)
     repaired[frames, joints] = slerp(rotations[frames - 1, joints], rotations[frames + 1, joints], 0.5)
