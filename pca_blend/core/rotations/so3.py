@@ -117,11 +117,20 @@ def log_relative(reference: np.ndarray, rotations: np.ndarray) -> np.ndarray:
         for part in leading_blocks(batch):
             _log_into(inverse @ rotations[part], vectors[part])
         return vectors
-    relative = np.empty(tiled.shape)
+    # Joint by joint, one product of the joint's inverse with all the block's rotations side by
+    # side, (3, 3) @ (3, 3 b): one BLAS call a joint instead of one a rotation (the same bits).
+    joints = int(np.prod(batch[1:]))
+    inverse = tiled[0].reshape(joints, 3, 3)
+    columns = np.empty((joints, 3, 3, tiled.shape[0]))
+    relative = np.empty((joints, 3, 3 * tiled.shape[0]))
     for part in leading_blocks(batch):
         count = part.stop - part.start
-        np.matmul(tiled[:count], rotations[part], out=relative[:count])
-        _log_into(relative[:count], vectors[part])
+        side_by_side = columns[..., :count]
+        side_by_side[...] = rotations[part].reshape(count, joints, 3, 3).transpose(1, 2, 3, 0)
+        products = relative[..., :3 * count]
+        np.matmul(inverse, side_by_side.reshape(joints, 3, 3 * count), out=products)
+        _log_into(products.reshape(joints, 3, 3, count).transpose(3, 0, 1, 2),
+                  vectors[part].reshape(count, joints, 3))
     return vectors
 
 
