@@ -62,9 +62,8 @@ def _hinges(rotations: np.ndarray, pair, inputs, axes) -> dict:
     }
 
 
-def blend_figures(result: BlendResult) -> dict:
-    """Distances of the result to A and B (after alignment), foot skate over the base's contacts,
-    and what the clean-up did; the blend before clean-up ("raw") side by side."""
+def _rotation_figures(result: BlendResult) -> dict:
+    """The figures read off the rotations of the result, the raw blend and the inputs."""
     pair = result.pair
     space = pair.space
     decoded: dict[int, tuple[np.ndarray, np.ndarray]] = {}
@@ -97,6 +96,14 @@ def blend_figures(result: BlendResult) -> dict:
         "largest_channel": dict(zip(("label", "share"), largest_channel_share(
             np.concatenate([pair.fit_a, pair.fit_b]), list(space.coordinate_labels())))),
     }
+    return figures
+
+
+def blend_figures(result: BlendResult) -> dict:
+    """Distances of the result to A and B (after alignment), foot skate over the base's contacts,
+    and what the clean-up did; the blend before clean-up ("raw") side by side."""
+    pair = result.pair
+    figures = _rotation_figures(result)  # its decoded rotations let go before the foot lock's figures
     cleanup = result.cleanup
     lock = cleanup.foot_lock
     figures["cleanup"] = {
