@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..align.modes import sample_frames
-from ..blocks import blocks
+from ..rotations.blocks import blocks
 from ..cleanup.limits import BlockBasis
 from ..errors import PcaBlendError
 from ..rotations import so3

@@ -9,7 +9,7 @@ from collections.abc import Iterable
 
 import numpy as np
 
-from ..blocks import blocks
+from ..rotations.blocks import blocks
 from ..rotations.euler import axis_rotation, euler_to_matrix
 from ..motion.clip import POSITION_CHANNELS, ROTATION_CHANNELS, Clip
 

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .euler import TAU, align_branch, check_order, matrix_to_euler, nearest_branch, twin_triples, unwrap, wrap
-from ..blocks import blocks, leading_blocks
+from .blocks import blocks, leading_blocks
 from ..errors import PcaBlendError
 
 # (joint name, rotation order in file order, indices into the rotation-column space)
@@ -53,7 +53,7 @@ def make_continuous(angles: np.ndarray, order: str) -> np.ndarray:
         raise PcaBlendError(f"make_continuous needs angles of shape (F, 3) or (F, J, 3), got {angles.shape}")
     if angles.shape[0] < 2:
         return angles.copy()
-    # A block of frames at a time (core/blocks.py), carrying from one block to the next the
+    # A block of frames at a time (rotations/blocks.py), carrying from one block to the next the
     # count of switches, the last frame's chosen triple and the whole turns unwrapped so far.
     result = np.empty(angles.shape)
     result[0] = angles[0]
@@ -95,7 +95,7 @@ def match_branch(reference: np.ndarray, other: np.ndarray) -> tuple[np.ndarray, 
     reference = np.asarray(reference, dtype=float)
     other = np.asarray(other, dtype=float)
     target = reference.mean(axis=0)
-    # A block of frames at a time (core/blocks.py): the twins and the shifted triples are
+    # A block of frames at a time (rotations/blocks.py): the twins and the shifted triples are
     # never held whole. Means as numpy takes them (a sum row after row, then / F), so the
     # blocks' sums carry on from one block to the next.
     if other.shape[0] == 0:  # nothing to move: no mean to match
@@ -136,7 +136,7 @@ def nearest_triples(matrices: np.ndarray, order: str, reference: np.ndarray) -> 
     matrices = np.broadcast_to(matrices, shape + (3, 3))
     reference = np.broadcast_to(reference, shape + (3,))
     result = np.empty(shape + (3,))
-    for part in leading_blocks(shape):  # a block of frames at a time (core/blocks.py)
+    for part in leading_blocks(shape):  # a block of frames at a time (rotations/blocks.py)
         target = reference[part]
         own = nearest_branch(matrix_to_euler(matrices[part], order), target)
         twin = nearest_branch(twin_triples(own), target)

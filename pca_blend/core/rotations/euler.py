@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..blocks import blocks, leading_blocks
+from .blocks import blocks, leading_blocks
 from ..errors import PcaBlendError
 
 TAU = 2.0 * np.pi

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..blocks import blocks, leading_blocks
+from .blocks import blocks, leading_blocks
 from ..errors import PcaBlendError
 
 # Below this angle (radians) the series of sin(x)/x and (1 - cos x)/x^2 are used instead
@@ -38,7 +38,7 @@ def exp(rotation_vectors: np.ndarray) -> np.ndarray:
 
     ``I + a K + b K^2`` with K = hat(v), a = sin(x)/x, b = (1 - cos x)/x^2, written entry by
     entry through K^2 = v v^T - x^2 I (no batch of 3 x 3 products), a block of frames at a
-    time (`blocks`)."""
+    time (`rotations.blocks`)."""
     vectors = np.asarray(rotation_vectors, dtype=float)
     if vectors.shape[-1:] != (3,):
         raise PcaBlendError(f"rotation vectors need 3 values in the last axis, got shape {vectors.shape}")
