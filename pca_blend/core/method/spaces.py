@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..align.modes import sample_frames
+from ..rotations.blocks import blocks
 from ..cleanup.limits import BlockBasis
 from ..errors import PcaBlendError
 from ..rotations import so3
@@ -73,13 +74,25 @@ class Poses:
         return int(self.angles.shape[0])
 
 
+def _order_groups(layout: Layout) -> list[tuple[str, list[int] | slice, np.ndarray]]:
+    """Each rotation order of the layout's joints with three channels: the order, those joints
+    (a slice where they are all of them, which indexes without a copy) and their columns."""
+    groups = []
+    for order in sorted(set(layout.orders)):
+        joints = [j for j, o in enumerate(layout.orders) if o == order]
+        chosen = slice(None) if len(joints) == len(layout.orders) else joints
+        groups.append((order, chosen, layout.triple_columns[joints]))
+    return groups
+
+
 def poses_from_angles(layout: Layout, angles: np.ndarray) -> Poses:
     """Poses whose rotations are the Euler channels' (file order, R = R_0 R_1 R_2)."""
     angles = np.asarray(angles, dtype=float)
     rotations = np.empty((angles.shape[0], len(layout.joints), 3, 3))
-    for order in set(layout.orders):
-        joints = [j for j, o in enumerate(layout.orders) if o == order]
-        rotations[:, joints] = euler_to_matrix(angles[:, layout.triple_columns[joints]], order)
+    groups = _order_groups(layout)
+    for part in blocks(angles.shape[0], len(layout.joints)):  # a block of frames at a time
+        for order, joints, columns in groups:
+            rotations[part, joints] = euler_to_matrix(angles[part][:, columns], order)
     return Poses(angles, rotations)
 
 
@@ -102,10 +115,11 @@ def nearest_angles(layout: Layout, rotations: np.ndarray, reference: np.ndarray)
     """(F, K) ``reference`` with each joint's triple replaced by the Euler triple of
     ``rotations`` nearest it (the same rotation, on the reference's branch)."""
     angles = np.array(reference, dtype=float)
-    for order in set(layout.orders):
-        joints = [j for j, o in enumerate(layout.orders) if o == order]
-        columns = layout.triple_columns[joints]
-        angles[:, columns] = nearest_triples(rotations[:, joints], order, angles[:, columns])
+    groups = _order_groups(layout)
+    for part in blocks(angles.shape[0], len(layout.joints)):  # a block of frames at a time
+        block = angles[part]
+        for order, joints, columns in groups:
+            block[:, columns] = nearest_triples(rotations[part, joints], order, block[:, columns])
     return angles
 
 
@@ -119,10 +133,13 @@ def seam_row(layout: Layout, poses: Poses) -> np.ndarray:
     return row[0]
 
 
-def sample_poses(layout: Layout, poses: Poses, positions: np.ndarray, *, cyclic: bool, slerp: bool) -> Poses:
+def sample_poses(layout: Layout, poses: Poses, positions: np.ndarray, *, cyclic: bool, slerp: bool,
+                 euler: bool = True) -> Poses:
     """Poses at fractional frame positions: channels interpolated linearly (across the seam
     of a loop with `seam_row`), rotations by slerp where ``slerp`` (the tangent space) or as
-    the interpolated channels' rotations (the Euler space)."""
+    the interpolated channels' rotations (the Euler space). Without ``euler`` the slerped
+    rotations' joints keep the interpolated channels rather than the Euler triples of the
+    rotations: for a tangent space's `encode`, which replaces them."""
     positions = np.asarray(positions, dtype=float)
     if cyclic:
         count = poses.frame_count
@@ -134,7 +151,19 @@ def sample_poses(layout: Layout, poses: Poses, positions: np.ndarray, *, cyclic:
     if not slerp:
         return poses_from_angles(layout, angles)
     rotations = so3.sample_rotations(poses.rotations, positions, cyclic=cyclic)
-    return Poses(nearest_angles(layout, rotations, angles), rotations)
+    return Poses(nearest_angles(layout, rotations, angles) if euler else angles, rotations)
+
+
+def rows_taken_from(layout: Layout, rows: np.ndarray, source: np.ndarray, joints) -> np.ndarray:
+    """`joints_taken_from` on rows of a space (a joint's coordinates are its own columns in
+    every space): ``rows`` with the named joints' columns those of ``source``."""
+    names = set(joints)
+    columns = [k for k, label in enumerate(layout.labels) if label.rsplit(".", 1)[0] in names]
+    if not columns:
+        return rows
+    rows = rows.copy()
+    rows[:, columns] = source[:, columns]
+    return rows
 
 
 class EulerSpace:
@@ -184,25 +213,22 @@ class TangentSpace:
 
     def encode(self, poses: Poses) -> np.ndarray:
         rows = np.array(poses.angles, dtype=float)
-        relative = np.swapaxes(self.means, -1, -2)[None] @ poses.rotations
-        rows[:, self.layout.triple_columns] = so3.log(relative)
+        rows[:, self.layout.triple_columns] = so3.log_relative(self.means, poses.rotations)  # a block at a time
         return rows
 
     def decode_rotations(self, rows: np.ndarray) -> np.ndarray:
         """(F, J3, 3, 3) the rotations R̄ exp(v) of `decode`, without its Euler channels (the
         figures need no more, and the channels cost more than the rotations)."""
         rows = np.asarray(rows, dtype=float)
-        return self.means[None] @ so3.exp(rows[:, self.layout.triple_columns])
+        return so3.exp_from(self.means, rows[:, self.layout.triple_columns])  # a block at a time
 
     def decode(self, rows: np.ndarray) -> Poses:
         """Rotations R̄ exp(v); each joint's Euler channels continuous along time."""
         rows = np.asarray(rows, dtype=float)
         rotations = self.decode_rotations(rows)
         angles = np.array(rows, dtype=float)
-        for order in set(self.layout.orders):
-            joints = [j for j, o in enumerate(self.layout.orders) if o == order]
-            angles[:, self.layout.triple_columns[joints]] = make_continuous(
-                matrix_to_euler(rotations[:, joints], order), order)
+        for order, joints, columns in _order_groups(self.layout):
+            angles[:, columns] = make_continuous(matrix_to_euler(rotations[:, joints], order), order)
         return Poses(angles, rotations)
 
     def limit_basis(self, *rows: np.ndarray) -> BlockBasis:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .blocks import blocks, leading_blocks
 from ..errors import PcaBlendError
 
 # Below this angle (radians) the series of sin(x)/x and (1 - cos x)/x^2 are used instead
@@ -19,7 +20,8 @@ _SMALL_ANGLE = 1e-4
 _NEAR_HALF_TURN = -0.99
 KARCHER_TOLERANCE = 1e-12  # METHOD.md: iterate until the step is below 1e-12 rad
 KARCHER_MAX_ITERATIONS = 200
-# Values (9 a rotation) per block of the Karcher mean's frames: a few MB, in the cache.
+# Values (9 a rotation) per block of the Karcher mean's frames, whose logs are summed a
+# block at a time (the grouping of that sum fixes the mean's last bits).
 _BLOCK_VALUES = 1 << 19
 
 
@@ -35,23 +37,34 @@ def exp(rotation_vectors: np.ndarray) -> np.ndarray:
     """(..., 3, 3) rotations of (..., 3) rotation vectors (Rodrigues' formula).
 
     ``I + a K + b K^2`` with K = hat(v), a = sin(x)/x, b = (1 - cos x)/x^2, written entry by
-    entry through K^2 = v v^T - x^2 I (no batch of 3 x 3 products: a million joint frames
-    take a fraction of a second)."""
+    entry through K^2 = v v^T - x^2 I (no batch of 3 x 3 products), a block of frames at a
+    time (`rotations.blocks`)."""
     vectors = np.asarray(rotation_vectors, dtype=float)
     if vectors.shape[-1:] != (3,):
         raise PcaBlendError(f"rotation vectors need 3 values in the last axis, got shape {vectors.shape}")
+    result = np.empty(vectors.shape[:-1] + (3, 3))
+    for part in leading_blocks(vectors.shape[:-1]):
+        _exp_into(vectors[part], result[part])
+    return result
+
+
+def _exp_into(vectors: np.ndarray, result: np.ndarray) -> None:
+    """`exp` of one block, written into ``result``."""
     x, y, z = vectors[..., 0], vectors[..., 1], vectors[..., 2]
     squared = x * x + y * y + z * z
     angle = np.sqrt(squared)
     small = angle < _SMALL_ANGLE
-    safe = np.where(small, 1.0, angle)
-    # sin(x)/x and (1 - cos x)/x^2, by their series where x is small.
-    a = np.where(small, 1.0 - squared / 6.0 + squared * squared / 120.0, np.sin(safe) / safe)
-    b = np.where(small, 0.5 - squared / 24.0 + squared * squared / 720.0, (1.0 - np.cos(safe)) / (safe * safe))
+    if small.any():
+        safe = np.where(small, 1.0, angle)
+        # sin(x)/x and (1 - cos x)/x^2, by their series where x is small.
+        a = np.where(small, 1.0 - squared / 6.0 + squared * squared / 120.0, np.sin(safe) / safe)
+        b = np.where(small, 0.5 - squared / 24.0 + squared * squared / 720.0, (1.0 - np.cos(safe)) / (safe * safe))
+    else:  # the same values without the series (most blocks)
+        a = np.sin(angle) / angle
+        b = (1.0 - np.cos(angle)) / (angle * angle)
     diagonal = 1.0 - b * squared
     bx, by, bz = b * x, b * y, b * z
     ax, ay, az = a * x, a * y, a * z
-    result = np.empty(vectors.shape[:-1] + (3, 3))
     result[..., 0, 0] = diagonal + bx * x
     result[..., 1, 1] = diagonal + by * y
     result[..., 2, 2] = diagonal + bz * z
@@ -62,7 +75,6 @@ def exp(rotation_vectors: np.ndarray) -> np.ndarray:
     result[..., 2, 0] = xz - ay
     result[..., 1, 2] = yz - ax
     result[..., 2, 1] = yz + ax
-    return result
 
 
 def _sin_cos_axis(rotations: np.ndarray):
@@ -72,7 +84,7 @@ def _sin_cos_axis(rotations: np.ndarray):
     z = 0.5 * (rotations[..., 1, 0] - rotations[..., 0, 1])
     sin = np.sqrt(x * x + y * y + z * z)
     trace = rotations[..., 0, 0] + rotations[..., 1, 1] + rotations[..., 2, 2]
-    cos = np.clip((trace - 1.0) / 2.0, -1.0, 1.0)
+    cos = np.minimum(np.maximum((trace - 1.0) / 2.0, -1.0), 1.0)  # np.clip's values, without its wrapper
     return (x, y, z), sin, cos
 
 
@@ -86,13 +98,89 @@ def log(rotations: np.ndarray) -> np.ndarray:
     rotations = np.asarray(rotations, dtype=float)
     if rotations.shape[-2:] != (3, 3):
         raise PcaBlendError(f"rotations need shape (..., 3, 3), got {rotations.shape}")
+    vectors = np.empty(rotations.shape[:-1])
+    for part in leading_blocks(rotations.shape[:-2]):
+        _log_into(rotations[part], vectors[part])
+    return vectors
+
+
+def log_relative(reference: np.ndarray, rotations: np.ndarray) -> np.ndarray:
+    """(..., 3) ``log(reference^T rotations)``: (..., 3, 3) rotations relative to a (3, 3) or
+    (..., 3, 3) reference broadcast over their leading frames, a block at a time (the
+    relative rotations are never held whole)."""
+    inverse = np.swapaxes(np.asarray(reference, dtype=float), -1, -2)
+    rotations = np.asarray(rotations, dtype=float)
+    batch = rotations.shape[:-2]
+    vectors = np.empty(rotations.shape[:-1])
+    tiled = _per_block(inverse, batch)
+    if tiled is None:
+        for part in leading_blocks(batch):
+            _log_into(inverse @ rotations[part], vectors[part])
+        return vectors
+    # Joint by joint, one product of the joint's inverse with all the block's rotations side by
+    # side, (3, 3) @ (3, 3 b): one BLAS call a joint instead of one a rotation (the same bits).
+    joints = int(np.prod(batch[1:]))
+    inverse = tiled[0].reshape(joints, 3, 3)
+    columns = np.empty((joints, 3, 3, tiled.shape[0]))
+    relative = np.empty((joints, 3, 3 * tiled.shape[0]))
+    for part in leading_blocks(batch):
+        count = part.stop - part.start
+        side_by_side = columns[..., :count]
+        side_by_side[...] = rotations[part].reshape(count, joints, 3, 3).transpose(1, 2, 3, 0)
+        products = relative[..., :3 * count]
+        np.matmul(inverse, side_by_side.reshape(joints, 3, 3 * count), out=products)
+        _log_into(products.reshape(joints, 3, 3, count).transpose(3, 0, 1, 2),
+                  vectors[part].reshape(count, joints, 3))
+    return vectors
+
+
+def exp_from(reference: np.ndarray, rotation_vectors: np.ndarray) -> np.ndarray:
+    """(..., 3, 3) ``reference exp(v)`` of (..., 3) rotation vectors, the (3, 3) or (..., 3, 3)
+    reference broadcast over their leading frames, a block at a time (the inverse of
+    `log_relative`)."""
+    reference = np.asarray(reference, dtype=float)
+    vectors = np.asarray(rotation_vectors, dtype=float)
+    if vectors.shape[-1:] != (3,):
+        raise PcaBlendError(f"rotation vectors need 3 values in the last axis, got shape {vectors.shape}")
+    batch = vectors.shape[:-1]
+    result = np.empty(batch + (3, 3))
+    tiled = _per_block(reference, batch)
+    if tiled is None:
+        for part in leading_blocks(batch):
+            _exp_into(vectors[part], result[part])
+            np.matmul(reference, result[part], out=result[part])
+        return result
+    turns = np.empty(tiled.shape)
+    for part in leading_blocks(batch):
+        count = part.stop - part.start
+        _exp_into(vectors[part], turns[:count])
+        np.matmul(tiled[:count], turns[:count], out=result[part])
+    return result
+
+
+def _per_block(reference: np.ndarray, batch: tuple[int, ...]) -> np.ndarray | None:
+    """A (3, 3) or (..., 3, 3) reference that repeats along the first axis of ``batch`` (the
+    frames), repeated over one block of it (`leading_blocks`) and contiguous, so that its
+    products with a block need no broadcasting; None where the reference has a frame axis
+    of its own (or the batch none)."""
+    if not batch or reference.ndim - 2 >= len(batch):
+        return None
+    first = next(iter(leading_blocks(batch)), slice(0, 0))
+    return np.ascontiguousarray(np.broadcast_to(reference, (first.stop - first.start,) + batch[1:] + (3, 3)))
+
+
+def _log_into(rotations: np.ndarray, vectors: np.ndarray) -> None:
+    """`log` of one block, written into ``vectors``."""
     (x, y, z), sin, cos = _sin_cos_axis(rotations)
     angle = np.arctan2(sin, cos)
     small = angle < _SMALL_ANGLE
-    safe_sin = np.where(small | (sin == 0.0), 1.0, sin)
-    # angle / sin(angle), by its series where the angle is small.
-    ratio = np.where(small, 1.0 + angle * angle / 6.0, angle / safe_sin)
-    vectors = np.empty(rotations.shape[:-1])
+    degenerate = small | (sin == 0.0)
+    if degenerate.any():
+        safe_sin = np.where(degenerate, 1.0, sin)
+        # angle / sin(angle), by its series where the angle is small.
+        ratio = np.where(small, 1.0 + angle * angle / 6.0, angle / safe_sin)
+    else:  # the same values without the series (most blocks)
+        ratio = angle / sin
     vectors[..., 0] = x * ratio
     vectors[..., 1] = y * ratio
     vectors[..., 2] = z * ratio
@@ -109,14 +197,24 @@ def log(rotations: np.ndarray) -> np.ndarray:
         # The axis' sign is the skew part's where it has one (exactly at pi both signs are right).
         sign = np.where(np.sum(axis * skew, axis=-1) < 0.0, -1.0, 1.0)
         vectors[near_half_turn] = axis * (sign * angle[near_half_turn])[:, None]
-    return vectors
 
 
 def geodesic_angle(rotations_a: np.ndarray, rotations_b: np.ndarray) -> np.ndarray:
     """(...) angle in radians, in [0, pi], of the rotation taking ``rotations_a`` to ``rotations_b``."""
-    relative = np.swapaxes(np.asarray(rotations_a, dtype=float), -1, -2) @ np.asarray(rotations_b, dtype=float)
-    _, sin, cos = _sin_cos_axis(relative)
-    return np.arctan2(sin, cos)  # |log(relative)|, without the axis
+    rotations_a = np.asarray(rotations_a, dtype=float)
+    rotations_b = np.asarray(rotations_b, dtype=float)
+    shape = np.broadcast_shapes(rotations_a.shape[:-2], rotations_b.shape[:-2])
+    rotations_a = np.broadcast_to(rotations_a, shape + rotations_a.shape[-2:])
+    rotations_b = np.broadcast_to(rotations_b, shape + rotations_b.shape[-2:])
+    angles = np.empty(shape)
+    relative = np.empty((next(iter(leading_blocks(shape)), slice(0, 0)).stop,) + shape[1:] + (3, 3)) if shape \
+        else np.empty((3, 3))
+    for part in leading_blocks(shape):
+        buffer = relative[:part.stop - part.start] if shape else relative
+        np.matmul(np.swapaxes(rotations_a[part], -1, -2), rotations_b[part], out=buffer)
+        _, sin, cos = _sin_cos_axis(buffer)
+        angles[part] = np.arctan2(sin, cos)  # |log(relative)|, without the axis
+    return angles
 
 
 def nearest_rotation(matrices: np.ndarray) -> np.ndarray:
@@ -156,8 +254,7 @@ def karcher_mean(rotations: np.ndarray, *, tolerance: float = KARCHER_TOLERANCE,
     # Frames a block at a time: the relative rotations of a long clip are never held whole.
     block = max(1, _BLOCK_VALUES // max(1, parts[0][0].size))
     for _ in range(max_iterations):
-        inverse = np.swapaxes(mean, -1, -2)[None]
-        step = sum(log(inverse @ part[start:start + block]).sum(axis=0)
+        step = sum(log_relative(mean, part[start:start + block]).sum(axis=0)
                    for part in parts for start in range(0, part.shape[0], block)) / count
         mean = nearest_rotation(mean @ exp(step))  # re-orthonormalised: rounding must not pile up
         if float(np.max(np.linalg.norm(step, axis=-1), initial=0.0)) < tolerance:
@@ -191,18 +288,31 @@ def sample_rotations(rotations: np.ndarray, positions: np.ndarray, *, cyclic: bo
         positions = np.clip(positions, 0.0, frame_count - 1)
         low = np.floor(positions).astype(int)
         high = np.minimum(low + 1, frame_count - 1)
-    weight = (positions - low).reshape((-1,) + (1,) * (rotations.ndim - 3))
+    weight = (positions - low).reshape((-1,) + (1,) * (rotations.ndim - 2))
     result = np.empty((positions.shape[0],) + rotations.shape[1:])
-    block = max(1, _BLOCK_VALUES // max(1, rotations[0].size))  # a block at a time: no clip-long temporaries
-    for start in range(0, positions.shape[0], block):
-        part = slice(start, start + block)
-        result[part] = slerp(rotations[low[part]], rotations[high[part]], weight[part])
+    # slerp a block at a time into buffers of one block: no clip-long temporaries.
+    step = next(iter(blocks(positions.shape[0], rotations[0].size // 9)), slice(0, 0)).stop
+    start, end, relative = (np.empty((step,) + rotations.shape[1:]) for _ in range(3))
+    turn = np.empty((step,) + rotations.shape[1:-1])
+    for part in blocks(positions.shape[0], rotations[0].size // 9):
+        count = part.stop - part.start
+        np.take(rotations, low[part], axis=0, out=start[:count], mode="clip")  # in range: no check needed
+        np.take(rotations, high[part], axis=0, out=end[:count], mode="clip")
+        np.matmul(np.swapaxes(start[:count], -1, -2), end[:count], out=relative[:count])
+        _log_into(relative[:count], turn[:count])  # slerp: start exp(weight log(start^T end))
+        turn[:count] *= weight[part]
+        _exp_into(turn[:count], relative[:count])
+        np.matmul(start[:count], relative[:count], out=result[part])
     return result
 
 
 def to_quaternions(rotations: np.ndarray) -> np.ndarray:
     """(..., 4) unit quaternions (w, x, y, z), w >= 0, of (..., 3, 3) rotations."""
-    vectors = log(rotations)
+    return _vector_quaternions(log(rotations))
+
+
+def _vector_quaternions(vectors: np.ndarray) -> np.ndarray:
+    """(..., 4) unit quaternions (w, x, y, z) of (..., 3) rotation vectors of angle <= pi."""
     angle = np.linalg.norm(vectors, axis=-1)
     axis = vectors / np.maximum(angle, 1e-300)[..., None]
     return np.concatenate([np.cos(angle / 2.0)[..., None], axis * np.sin(angle / 2.0)[..., None]], axis=-1)
@@ -211,7 +321,13 @@ def to_quaternions(rotations: np.ndarray) -> np.ndarray:
 def twist_angle(rotations: np.ndarray, axis: np.ndarray) -> np.ndarray:
     """(...) the angle in (-pi, pi] that (..., 3, 3) rotations turn about a unit ``axis`` (3,)
     or (..., 3): the twist of their swing-twist split, ``2 atan2(q_xyz . axis, q_w)``."""
-    quaternions = to_quaternions(rotations)
+    return vector_twist_angle(log(rotations), axis)
+
+
+def vector_twist_angle(rotation_vectors: np.ndarray, axis: np.ndarray) -> np.ndarray:
+    """(...) `twist_angle` of the rotations ``exp(v)`` of (..., 3) rotation vectors ``v`` of angle
+    at most pi (those `log` gives), from the vectors themselves (for a caller that has them)."""
+    quaternions = _vector_quaternions(np.asarray(rotation_vectors, dtype=float))
     along = np.sum(quaternions[..., 1:] * np.asarray(axis, dtype=float), axis=-1)
     twist = 2.0 * np.arctan2(along, quaternions[..., 0])
     return np.where(twist > np.pi, twist - 2.0 * np.pi, twist)
