@@ -152,3 +152,24 @@ def test_after_the_foot_lock_the_limits_hold_only_what_the_lock_wrote(walks, mon
     names = {result.clip.skeleton.joints[j].name for j in legs}
     assert joints <= names, joints - names
     assert result.cleanup.clamp_held_after_lock == held[1].held
+
+
+@pytest.mark.parametrize("space", ["euler", "tangent"])
+def test_joints_the_lock_leaves_alone_keep_what_the_first_hold_made_of_them(mocap, space):
+    """Their rows are not read back off the clip: in the Euler space CMU 131's right thumb spins
+    through gimbal lock, and its channels in the clip lie on another branch than its rows."""
+    from pca_blend.core.cleanup.footlock import turned_joints
+    from pca_blend.core.cleanup.limits import clamp_to_inputs
+    from pca_blend.core.cleanup.steps import DEFAULT_CLAMP_DEG
+    from pca_blend.core.method.pair import result_clip
+
+    result = blend_clips(read_bvh(mocap / "131_01.bvh"), read_bvh(mocap / "131_02.bvh"), BlendSettings(space=space))
+    pair = result.pair
+    held = clamp_to_inputs(result.rows, pair.a_all, pair.b_all, DEFAULT_CLAMP_DEG,
+                           pair.space.limit_basis(pair.a_all, pair.b_all)).values
+    first = result_clip(pair, held, result.name)
+    skeleton = result.clip.skeleton
+    turned = {column for joint in turned_joints(result.cleanup.feet) for column in skeleton.joint_rotation_columns(joint)}
+    alone = [column for column in skeleton.rotation_columns() if column not in turned]
+    assert result.cleanup.clamp_held_after_lock > 0
+    np.testing.assert_array_equal(result.clip.motion[:, alone], first.motion[:, alone])

@@ -361,6 +361,11 @@ def _write_leg(motion: np.ndarray, columns, frames: np.ndarray, locals_) -> None
         motion[block] = nearest_triples(local, order, motion[block])
 
 
+def turned_joints(feet) -> list[int]:
+    """The joints whose rotation channels the lock writes: each leg's hip, knee and ankle."""
+    return [joint for foot in feet for joint in (foot.hip, foot.knee, foot.ankle)]
+
+
 def _leg_joints(feet) -> list[int | None]:
     """The joints of the legs (hip, knee, ankle, toe): forward kinematics needs only these
     and the joints above them."""

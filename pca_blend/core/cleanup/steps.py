@@ -33,11 +33,14 @@ class CleanupSettings:
 class RowsAndClips:
     """How the clean-up moves between a blend's rows (the rotation space) and clips."""
 
-    to_clip: Callable[[np.ndarray, Clip | None], Clip]  # rows -> clip (position channels from the clip given)
-    to_rows: Callable[[Clip], np.ndarray]  # clip -> rows, as the analysis sees it
+    # rows -> clip (position channels from the clip given); with columns of the rows, only
+    # their joints are made anew, the rest is the clip given's (which these rows made)
+    to_clip: Callable[[np.ndarray, Clip | None, np.ndarray | None], Clip]
+    to_rows: Callable[[Clip, np.ndarray | None], np.ndarray]  # clip -> rows (or those columns), as the analysis sees it
     input_ranges: tuple[np.ndarray, np.ndarray]  # all of A's and B's rows: the joint limits keep to them
     limit_basis: BlockBasis | np.ndarray | None = None  # the axes the joint limits hold (None: each channel)
     limit_ranges: tuple[np.ndarray, np.ndarray] | None = None  # `limits.basis_ranges` of the inputs, if known
+    columns_of: Callable[[list[int]], np.ndarray] | None = None  # a clip's joints -> their columns of the rows
 
 
 @dataclass(frozen=True)
@@ -81,13 +84,13 @@ def clean_up(rows: np.ndarray, raw: Clip | None, space: RowsAndClips, base_clip:
         jerk_before = mean_jerk(cleaned, frame_time)
         cleaned = lowpass(cleaned, frame_time, settings.smooth_hz)
         jerk_after = mean_jerk(cleaned, frame_time)
-    clip = raw if cleaned is rows and raw is not None else space.to_clip(cleaned, None)
+    clip = raw if cleaned is rows and raw is not None else space.to_clip(cleaned, None, None)
 
     lock = None
     notes = []
     if settings.foot_lock and feet is not None:
         from ..gait.contacts import ground_levels
-        from .footlock import lock_feet
+        from .footlock import lock_feet, turned_joints
 
         try:
             floor = ground_levels(base_clip, feet, up) if floor is None else floor
@@ -99,11 +102,29 @@ def clean_up(rows: np.ndarray, raw: Clip | None, space: RowsAndClips, base_clip:
             clip = lock.clip
             notes.extend(f"foot lock: {note}" for note in lock.notes)
             if settings.clamp_deg is not None:
-                limited, clamp_again = _limited(space.to_rows(clip), space, settings.clamp_deg, again=True)
-                if clamp_again:
-                    clip = space.to_clip(limited, clip)
+                clip, clamp_again = _limited_again(cleaned, clip, space, settings.clamp_deg, turned_joints(feet))
     return Cleanup(clip, settings.clamp_deg, clamp_held, clamp_again, settings.smooth_hz, jerk_before, jerk_after,
                    lock, contacts, feet, tuple(notes))
+
+
+def _limited_again(rows: np.ndarray, locked: Clip, space: RowsAndClips, widen_deg: float, turned: list[int]
+                   ) -> tuple[Clip, int]:
+    """The locked clip (made from ``rows``, then the foot lock turned the ``turned`` joints)
+    held within the limits again, and how many values were held.
+
+    Only the turned joints are read back off the clip: every other joint's rows are still
+    ``rows`` (smoothing may have taken them past a limit the first pass held), and only the
+    joints a limit holds are made anew."""
+    if space.columns_of is None:
+        limited, held = _limited(space.to_rows(locked, None), space, widen_deg, again=True)
+        return (space.to_clip(limited, locked, None) if held else locked), held
+    columns = space.columns_of(turned)
+    again = rows.copy()
+    again[:, columns] = space.to_rows(locked, columns)
+    limited, held = _limited(again, space, widen_deg, again=True)
+    if not held:
+        return locked, held
+    return space.to_clip(limited, locked, np.flatnonzero((limited != again).any(axis=0))), held
 
 
 def _limited(rows: np.ndarray, space: RowsAndClips, widen_deg: float, again: bool = False) -> tuple[np.ndarray, int]:

@@ -15,7 +15,7 @@ from ..cleanup.steps import DEFAULT_CLAMP_DEG, Cleanup, CleanupSettings, RowsAnd
 from ..errors import PcaBlendError
 from ..motion.clip import Clip
 from .analysis import Analysis, fit_pca
-from .pair import DEFAULT_ALIGN, DEFAULT_BASE, PreparedPair, analysed_poses, prepare_pair, result_clip
+from .pair import DEFAULT_ALIGN, DEFAULT_BASE, PreparedPair, prepare_pair, result_clip, result_rows, rows_columns
 from .recipes import Recipe, evaluate_recipe, parse_recipe
 from .spaces import DEFAULT_SPACE
 
@@ -171,10 +171,10 @@ def finish_blend(pair: PreparedPair, analysis: Analysis, recipe: Recipe, n_compo
         constants = PairConstants(pair.space.limit_basis(pair.a_all, pair.b_all), None, None,
                                   base.skeleton.joint_index(pair.motion_root))
     space = RowsAndClips(
-        to_clip=lambda cleaned, template: result_clip(pair, cleaned, name, template),
-        to_rows=lambda clip: pair.space.encode(analysed_poses(pair, clip)),
+        to_clip=lambda cleaned, template, columns: result_clip(pair, cleaned, name, template, columns),
+        to_rows=lambda clip, columns: result_rows(pair, clip, columns),
         input_ranges=(pair.a_all, pair.b_all), limit_basis=constants.limit_basis,
-        limit_ranges=constants.limit_ranges)
+        limit_ranges=constants.limit_ranges, columns_of=lambda joints: rows_columns(pair, joints))
     gait = pair.base_gait
     done = clean_up(rows, raw, space, base, cleanup, feet=None if gait is None else gait.feet,
                     contacts=None if gait is None else gait.contacts, up=pair.up, root=constants.root,

@@ -303,16 +303,68 @@ def _euler_warnings(layout: Layout, poses: list[Poses]) -> list[str]:
     return euler_warnings(joints)
 
 
-def result_clip(pair: PreparedPair, rows: np.ndarray, name: str, template: Clip | None = None) -> Clip:
+def rows_columns(pair: PreparedPair, joints) -> np.ndarray:
+    """The columns of the rows (A's order, sorted) that hold the rotation channels of the
+    base clip's ``joints`` (joint indices)."""
+    skeleton = pair.base_clip.skeleton
+    motion_columns = [column for joint in joints for column in skeleton.joint_rotation_columns(joint)]
+    return np.flatnonzero(np.isin(pair.base_columns, motion_columns))
+
+
+@dataclass(frozen=True)
+class _Part:
+    """Some joints of a pair's rows: their columns (sorted) and a space of theirs alone, whose
+    rows are those columns (each joint is made and read on its own, so a part's clip channels
+    are the whole rows' there)."""
+
+    columns: np.ndarray
+    space: EulerSpace | TangentSpace
+
+
+def _part(pair: PreparedPair, columns) -> _Part | None:
+    """The joints of the rows' ``columns``, whole; None where they turn the motion root or a
+    joint above it (the heading is put on the root from every joint above it: the whole clip
+    is made then)."""
+    layout = pair.layout
+    wanted = np.zeros(layout.channel_count, dtype=bool)
+    wanted[np.asarray(columns, dtype=int)] = True
+    triples = np.flatnonzero(wanted[layout.triple_columns].any(axis=1))
+    singles = layout.single_columns[wanted[layout.single_columns]]
+    whole = np.sort(np.concatenate([layout.triple_columns[triples].ravel(), singles]))
+    if pair.facing is not None:
+        skeleton = pair.base_clip.skeleton
+        chain, joint = [], skeleton.joint_index(pair.facing.root)
+        while joint >= 0:
+            chain.extend(skeleton.joint_rotation_columns(joint))
+            joint = skeleton.joints[joint].parent
+        if np.isin(pair.base_columns[whole], chain).any():
+            return None
+    part = Layout(tuple(layout.labels[c] for c in whole), tuple(layout.joints[t] for t in triples),
+                  tuple(layout.orders[t] for t in triples),
+                  np.searchsorted(whole, layout.triple_columns[triples]).reshape(-1, 3),
+                  np.searchsorted(whole, singles))
+    space = TangentSpace(part, pair.space.means[triples]) if isinstance(pair.space, TangentSpace) else EulerSpace(part)
+    return _Part(whole, space)
+
+
+def result_clip(pair: PreparedPair, rows: np.ndarray, name: str, template: Clip | None = None,
+                columns=None) -> Clip:
     """The base clip with a blend's rows as its rotations: its timeline, root path, hierarchy
     and heading; every joint's Euler channels continuous along time and on the branch (and
     kind of triple) nearest the base's own. ``template`` (a clip of the base's frames, e.g.
-    one whose root the foot lock lowered) gives the position channels instead of the base."""
-    layout = pair.layout
-    poses = pair.space.decode(rows)
+    one whose root the foot lock lowered) gives the position channels instead of the base.
+
+    With ``columns`` (of the rows), only the joints they belong to are made from ``rows``
+    (the joints a clean-up step changed), every other channel is the template's: the
+    template must be a clip made from these rows elsewhere."""
+    part = None if columns is None or template is None else _part(pair, columns)
+    space, motion_columns = pair.space, pair.base_columns
+    if part is not None:
+        space, motion_columns, rows = part.space, motion_columns[part.columns], rows[:, part.columns]
+    layout = space.layout
+    poses = space.decode(rows)
     base_clip = pair.base_clip
-    columns = pair.base_columns
-    own = unwrap(base_clip.motion[:, columns])
+    own = unwrap(base_clip.motion[:, motion_columns])
     angles = poses.angles.copy()
     for order in set(layout.orders):  # the joints of one order together: (F, J, 3)
         triples = layout.triple_columns[[j for j, o in enumerate(layout.orders) if o == order]]
@@ -320,22 +372,23 @@ def result_clip(pair: PreparedPair, rows: np.ndarray, name: str, template: Clip 
     if layout.single_columns.size:
         angles[:, layout.single_columns] = align_branch(own[:, layout.single_columns], angles[:, layout.single_columns])
     motion = (base_clip if template is None else template).motion.copy()
-    motion[:, columns] = angles
+    motion[:, motion_columns] = angles
     clip = base_clip.with_motion(motion, name=name, source="")
-    if pair.facing is not None:
+    if pair.facing is not None and part is None:
         facing = pair.facing
         # The base's own root values as reference, so the result stays on the file's Euler branch.
         reference = base_clip.motion[:, base_clip.skeleton.joint_rotation_columns(
             base_clip.skeleton.joint_index(facing.root))]
         clip = apply_heading(clip, facing.base_headings, facing.root, facing.up, reference=reference)
-    return _within_value_limit(clip)
+    return _within_value_limit(clip, None if part is None else motion_columns)
 
 
-def _within_value_limit(clip: Clip) -> Clip:
+def _within_value_limit(clip: Clip, columns: np.ndarray | None = None) -> Clip:
     """The clip with rotation channels that run past ±MAX_VALUE degrees (an input near the
     limit, the result on its branch a fraction of a turn further) moved back by whole turns:
-    the same rotations, in the range a file holds."""
-    columns = clip.skeleton.rotation_columns()
+    the same rotations, in the range a file holds. Only ``columns`` (motion columns of
+    rotation channels) if given."""
+    columns = clip.skeleton.rotation_columns() if columns is None else columns
     angles = clip.motion[:, columns]
     if not angles.size:
         return clip
@@ -355,3 +408,16 @@ def analysed_poses(pair: PreparedPair, clip: Clip) -> Poses:
         facing = pair.facing
         clip = apply_heading(clip, -facing.base_headings, facing.root, facing.up)
     return poses_from_angles(pair.layout, unwrap(clip.motion[:, pair.base_columns]))
+
+
+def result_rows(pair: PreparedPair, clip: Clip, columns=None) -> np.ndarray:
+    """A result clip's rows as the analysis sees them (`analysed_poses`, encoded); only the
+    rows' ``columns`` (sorted) if given, read off those joints alone where they do not turn
+    the heading."""
+    part = None if columns is None else _part(pair, columns)
+    if part is None:
+        rows = pair.space.encode(analysed_poses(pair, clip))
+        return rows if columns is None else rows[:, columns]
+    angles = unwrap(clip.motion[:, pair.base_columns[part.columns]])
+    rows = part.space.encode(poses_from_angles(part.space.layout, angles))
+    return rows[:, np.searchsorted(part.columns, columns)]
