@@ -235,14 +235,14 @@ def _sink(ankle: np.ndarray, toe: np.ndarray, floor: np.ndarray, up: np.ndarray)
     return np.maximum(floor[0] - ankle @ up, floor[1] - toe @ up)
 
 
-def _planted_lift(frames: np.ndarray, ankle: np.ndarray, orientation: np.ndarray, toe: np.ndarray,
-                  planted: np.ndarray, turned: np.ndarray, floor: np.ndarray, allowed: float, up: np.ndarray) -> float:
-    """How far one run's planted ankle points ``planted`` (n, 3) must rise for neither point
-    of the foot to lie more than ``allowed`` below its floor on any frame of the run, the foot
-    turned to ``turned`` (n, 3, 3) (joints below the ankle as they are)."""
+def _planted_sink(frames: np.ndarray, ankle: np.ndarray, orientation: np.ndarray, toe: np.ndarray,
+                  planted: np.ndarray, turned: np.ndarray, floor: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """(n,) how far the lower point of the foot lies below its floor on ``frames`` with the
+    ankle at ``planted`` (n, 3) and the foot turned to ``turned`` (n, 3, 3) (joints below the
+    ankle as they are); negative above it."""
     local_toe = np.einsum("fji,fj->fi", orientation[frames], toe[frames] - ankle[frames])
     toe_points = planted + np.einsum("fij,fj->fi", turned, local_toe)
-    return max(0.0, float(_sink(planted, toe_points, floor, up).max()) - allowed)
+    return _sink(planted, toe_points, floor, up)
 
 
 # -- the root --------------------------------------------------------------------------------
@@ -381,7 +381,7 @@ def _keep_out_of_floor(clip: Clip, feet, leg_columns, contacts: np.ndarray, floo
     positions, orientations = joint_transforms(clip, _leg_joints(feet))
     motion = clip.motion.copy()
     for k, foot in enumerate(feet):
-        sink = _sink(positions[:, foot.ankle], foot_points(clip, foot)[:, 1], floor[k], up)
+        sink = _sink(positions[:, foot.ankle], foot_points(clip, foot, (positions, orientations))[:, 1], floor[k], up)
         raise_by = np.where(contacts[:, k], 0.0, np.maximum(sink - allowed, 0.0))
         frames = np.flatnonzero(raise_by > 0.0)
         if not frames.size:
@@ -422,21 +422,26 @@ def _planted_poses(clip: Clip, positions, orientations, feet, plans, floor: np.n
     lift = np.zeros(shape)
     base_positions, base_orientations = joint_transforms(base, _leg_joints(feet)) if base is not None else (None, None)
     for k, (foot, plan) in enumerate(zip(feet, plans)):
+        if not plan.runs:
+            continue
+        # Every run at once: its frames, and each frame's run middle.
+        lengths = [stop - start for start, stop in plan.runs]
+        run = np.concatenate([np.arange(start, stop) for start, stop in plan.runs])
+        middle = np.repeat(plan.middles, lengths)
         ankle, orientation = positions[:, foot.ankle], orientations[:, foot.ankle]
-        toe = foot_points(clip, foot)[:, 1]
-        for (start, stop), middle in zip(plan.runs, plan.middles):
-            run = np.arange(start, stop)
-            planted = np.broadcast_to(ankle[middle], (len(run), 3)).copy()
-            turned = np.broadcast_to(orientation[middle], (len(run), 3, 3)).copy()
-            if base is not None:
-                own = base_orientations[run, foot.ankle] @ transpose(base_orientations[middle, foot.ankle])
-                planted = base_positions[run, foot.ankle].copy()
-                turned = own @ turned
-            if not hold:
-                turned = orientation[run]
-            lift[run, k] = _planted_lift(run, ankle, orientation, toe, planted, turned, floor[k], allowed, up)
-            targets[run, k] = planted + lift[run, k, None] * up
-            goals[run, k] = turned
+        toe = foot_points(clip, foot, (positions, orientations))[:, 1]
+        planted, turned = ankle[middle], orientation[middle]
+        if base is not None:
+            base_turns = base_orientations[:, foot.ankle]
+            planted = base_positions[run, foot.ankle]
+            turned = base_turns[run] @ transpose(base_turns[middle]) @ turned
+        if not hold:
+            turned = orientation[run]
+        sink = _planted_sink(run, ankle, orientation, toe, planted, turned, floor[k], up)
+        run_lift = np.maximum(np.maximum.reduceat(sink, np.cumsum([0] + lengths[:-1])) - allowed, 0.0)
+        lift[run, k] = np.repeat(run_lift, lengths)
+        targets[run, k] = planted + lift[run, k, None] * up
+        goals[run, k] = turned
     return targets, goals, lift
 
 

@@ -54,9 +54,11 @@ class FootSkate:
     contact_frames: int  # foot-frames in contact (a frame where two feet stand counts twice)
 
 
-def _feet_points(clip: Clip, feet: Sequence[Foot]) -> np.ndarray:
-    """(F, len(feet), 2, 3) global ankle and toe points of each foot, one FK pass."""
-    positions, orientations = joint_transforms(clip, [j for foot in feet for j in (foot.ankle, foot.toe)])
+def _feet_points(clip: Clip, feet: Sequence[Foot], transforms=None) -> np.ndarray:
+    """(F, len(feet), 2, 3) global ankle and toe points of each foot, one FK pass (or from
+    ``transforms``, `joint_transforms` of the clip that hold them)."""
+    joints = [j for foot in feet for j in (foot.ankle, foot.toe)]
+    positions, orientations = joint_transforms(clip, joints) if transforms is None else transforms
     result = np.empty((clip.frame_count, len(feet), 2, 3))
     for k, foot in enumerate(feet):
         result[:, k, 0] = positions[:, foot.ankle]
@@ -70,9 +72,10 @@ def _feet_points(clip: Clip, feet: Sequence[Foot]) -> np.ndarray:
     return result
 
 
-def foot_points(clip: Clip, foot: Foot) -> np.ndarray:
-    """(F, 2, 3) global positions (file axes and units) of the ankle and the toe point."""
-    return _feet_points(clip, (foot,))[:, 0]
+def foot_points(clip: Clip, foot: Foot, transforms=None) -> np.ndarray:
+    """(F, 2, 3) global positions (file axes and units) of the ankle and the toe point
+    (``transforms``: the clip's `joint_transforms` of them, if made already)."""
+    return _feet_points(clip, (foot,), transforms)[:, 0]
 
 
 def _horizontal_speed(points: np.ndarray, frame_time: float, up: str) -> np.ndarray:
