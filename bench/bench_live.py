@@ -22,6 +22,8 @@ and backwards until it has about 10,000 frames (131_02: 9,976), which keeps it c
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import os
 import platform
 import statistics
@@ -68,13 +70,16 @@ def ping_pong(path: Path, frames: int, folder: Path) -> Path:
 
 
 def set_up(path_a: Path, path_b: Path):
+    """The pair imported, analysed and baked with the panel's operators, Live on; what the
+    operators report ("Info: ...") is hidden, so the output stays a Markdown document."""
     from pca_blend.blender import live
 
     bpy.ops.wm.read_factory_settings(use_empty=True)
     settings = bpy.context.scene.pca_blend
-    assert bpy.ops.pca_blend.import_pair(filepath_a=str(path_a), filepath_b=str(path_b)) == {'FINISHED'}
-    assert bpy.ops.pca_blend.analyze() == {'FINISHED'}
-    assert bpy.ops.pca_blend.bake() == {'FINISHED'}
+    with contextlib.redirect_stdout(io.StringIO()):
+        assert bpy.ops.pca_blend.import_pair(filepath_a=str(path_a), filepath_b=str(path_b)) == {'FINISHED'}
+        assert bpy.ops.pca_blend.analyze() == {'FINISHED'}
+        assert bpy.ops.pca_blend.bake() == {'FINISHED'}
     settings.live = True
     live.run_pending()
     return settings
