@@ -10,6 +10,7 @@ heading.
 
 from __future__ import annotations
 
+import functools
 import operator
 from dataclasses import dataclass, field
 
@@ -109,6 +110,14 @@ class PreparedPair:
     def base_columns(self) -> np.ndarray:
         """The base clip's rotation columns (motion indices) in A's column order."""
         return self.clip_a.skeleton.rotation_columns() if self.base == "a" else self.b_columns
+
+    @functools.cached_property
+    def base_angles(self) -> np.ndarray:
+        """(F_base, K) the base clip's own rotation channels in A's column order, unwrapped:
+        the branches a result keeps to (`result_clip`), made once (read-only)."""
+        angles = unwrap(self.base_clip.motion[:, self.base_columns])
+        angles.flags.writeable = False
+        return angles
 
     @property
     def channel_labels(self) -> list[str]:
@@ -364,11 +373,14 @@ def result_clip(pair: PreparedPair, rows: np.ndarray, name: str, template: Clip 
     layout = space.layout
     poses = space.decode(rows)
     base_clip = pair.base_clip
-    own = unwrap(base_clip.motion[:, motion_columns])
+    own = pair.base_angles if part is None else pair.base_angles[:, part.columns]
     angles = poses.angles.copy()
+    # The tangent space's decode makes each joint's channels continuous already (make_continuous).
+    continuous = isinstance(space, TangentSpace)
     for order in set(layout.orders):  # the joints of one order together: (F, J, 3)
         triples = layout.triple_columns[[j for j, o in enumerate(layout.orders) if o == order]]
-        angles[:, triples] = match_branch(own[:, triples], make_continuous(angles[:, triples], order))[0]
+        joint_angles = angles[:, triples] if continuous else make_continuous(angles[:, triples], order)
+        angles[:, triples] = match_branch(own[:, triples], joint_angles)[0]
     if layout.single_columns.size:
         angles[:, layout.single_columns] = align_branch(own[:, layout.single_columns], angles[:, layout.single_columns])
     motion = (base_clip if template is None else template).motion.copy()
