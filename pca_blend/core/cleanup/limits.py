@@ -7,6 +7,7 @@ held within [min, max] of both inputs, widened by a margin in degrees.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -37,21 +38,31 @@ class BlockBasis:
 
     blocks: tuple[tuple[np.ndarray, np.ndarray], ...]  # (columns (m,), axes (m, m))
 
-    def coordinates(self, values: np.ndarray) -> np.ndarray:
-        """(F, K) ``values`` along the new axes: ``values @ B`` for the dense matrix B."""
+    @functools.cached_property
+    def _stacks(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """The blocks of one size stacked: (G, m) columns and (G, m, m) axes, so that one
+        matmul turns them all."""
+        sizes: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {}
+        for columns, axes in self.blocks:
+            sizes.setdefault(len(columns), []).append((np.asarray(columns), np.asarray(axes, dtype=float)))
+        return [(np.array([c for c, _ in group]), np.array([a for _, a in group])) for group in sizes.values()]
+
+    def _turned(self, values: np.ndarray, transpose: bool) -> np.ndarray:
         values = np.asarray(values, dtype=float)
         result = values.copy()
-        for columns, axes in self.blocks:
-            result[:, columns] = values[:, columns] @ axes
+        for columns, axes in self._stacks:
+            grouped = np.swapaxes(values[:, columns], 0, 1)  # (G, F, m)
+            turned = grouped @ (np.swapaxes(axes, -1, -2) if transpose else axes)
+            result[:, columns] = np.swapaxes(turned, 0, 1)
         return result
+
+    def coordinates(self, values: np.ndarray) -> np.ndarray:
+        """(F, K) ``values`` along the new axes: ``values @ B`` for the dense matrix B."""
+        return self._turned(values, transpose=False)
 
     def values(self, coordinates: np.ndarray) -> np.ndarray:
         """The inverse of `coordinates`: ``coordinates @ B.T``."""
-        coordinates = np.asarray(coordinates, dtype=float)
-        result = coordinates.copy()
-        for columns, axes in self.blocks:
-            result[:, columns] = coordinates[:, columns] @ axes.T
-        return result
+        return self._turned(coordinates, transpose=True)
 
     def dense(self, channel_count: int) -> np.ndarray:
         """(K, K) the matrix B, for small K."""
