@@ -21,6 +21,14 @@ def transpose(matrices: np.ndarray) -> np.ndarray:
     return np.swapaxes(matrices, -1, -2)
 
 
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(..., 3) a x b, element for element as ``np.cross`` computes it (which spends more time
+    moving axes than multiplying on the solve's arrays)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
 def normalise(vectors: np.ndarray) -> np.ndarray:
     norm = np.linalg.norm(vectors, axis=-1, keepdims=True)
     return vectors / np.maximum(norm, _TINY)
@@ -31,7 +39,7 @@ def _frame(first: np.ndarray, second: np.ndarray) -> np.ndarray:
     perpendicular to it, then their cross product."""
     x = normalise(first)
     y = normalise(second - np.sum(second * x, axis=-1, keepdims=True) * x)
-    return np.stack([x, y, np.cross(x, y)], axis=-1)
+    return np.stack([x, y, cross(x, y)], axis=-1)
 
 
 def _rotation_between_frames(old: np.ndarray, new: np.ndarray) -> np.ndarray:
@@ -47,13 +55,13 @@ def hinge_axis(thigh: np.ndarray, shin: np.ndarray, hip_orientation: np.ndarray)
     defined on a straight leg as on a bent one, and a knee that the blend bent backwards on a
     few frames comes out bent forwards.
     """
-    cross = np.cross(thigh, shin) / np.maximum(
+    bends = cross(thigh, shin) / np.maximum(
         np.linalg.norm(thigh, axis=-1) * np.linalg.norm(shin, axis=-1), _TINY
     )[:, None]
-    local = np.einsum("fji,fj->fi", hip_orientation, cross).sum(axis=0)
+    local = np.einsum("fji,fj->fi", hip_orientation, bends).sum(axis=0)
     if np.linalg.norm(local) < _TINY:  # never bent: any axis across the thigh
         thigh_local = np.einsum("fji,fj->fi", hip_orientation, thigh).mean(axis=0)
-        local = np.cross(thigh_local, np.eye(3)[np.argmin(np.abs(thigh_local))])
+        local = cross(thigh_local, np.eye(3)[np.argmin(np.abs(thigh_local))])
     return local / np.linalg.norm(local)
 
 
@@ -93,10 +101,10 @@ def solve_leg(hip, knee, ankle, target, bend_axis, soft: float = SOFT_REACH):
     unreached = reach < distance - 1e-9 * longest
     # The leg's plane: normal to the line, nearest the knee's bend axis.
     normal = bend_axis - np.sum(bend_axis * line, axis=-1, keepdims=True) * line
-    fallback = np.cross(line, thigh)
+    fallback = cross(line, thigh)
     normal = np.where((np.linalg.norm(normal, axis=-1) > 1e-9)[:, None], normal, fallback)
     normal = normalise(normal)
-    side = np.cross(line, normal)  # towards the knee (thigh x shin points along the normal)
+    side = cross(line, normal)  # towards the knee (thigh x shin points along the normal)
     cos_hip = np.clip((upper**2 + reach**2 - lower**2) / np.maximum(2.0 * upper * reach, _TINY), -1.0, 1.0)
     sin_hip = np.sqrt(1.0 - cos_hip**2)
     new_thigh = upper[:, None] * (cos_hip[:, None] * line + sin_hip[:, None] * side)
