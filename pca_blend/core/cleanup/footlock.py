@@ -82,6 +82,25 @@ class FootLock:
         return float(self.root_drop.max()) if self.root_drop.size else 0.0
 
 
+@dataclass(frozen=True, eq=False)
+class BaseFeet:
+    """What the planted poses take of the base clip (`_planted_poses`): its ankles' global
+    positions and orientations, made once where many blends on one base are locked (Live)."""
+
+    clip: Clip
+    feet: tuple[Foot, ...]
+    ankles: np.ndarray  # (F, feet, 3)
+    turns: np.ndarray  # (F, feet, 3, 3)
+
+
+def base_feet(base: Clip, feet) -> BaseFeet:
+    """The base clip's `BaseFeet` for ``feet``."""
+    feet = tuple(feet)
+    positions, orientations = joint_transforms(base, _leg_joints(feet))
+    ankles = [foot.ankle for foot in feet]
+    return BaseFeet(base, feet, positions[:, ankles], orientations[:, ankles])
+
+
 def default_ease_frames(frame_time: float) -> int:
     """round(EASE_SECONDS / frame_time), at least MIN_EASE_FRAMES."""
     return max(MIN_EASE_FRAMES, int(round(EASE_SECONDS / frame_time)))
@@ -404,7 +423,7 @@ def _keep_out_of_floor(clip: Clip, feet, leg_columns, contacts: np.ndarray, floo
 
 
 def _planted_poses(clip: Clip, positions, orientations, feet, plans, floor: np.ndarray, allowed: float,
-                   up: np.ndarray, hold: bool, base: Clip | None):
+                   up: np.ndarray, hold: bool, base: BaseFeet | None):
     """(F, feet, 3) planted ankle points and (F, feet, 3, 3) foot orientations on each run's
     frames (NaN and the identity elsewhere), and (F, feet) how far each run was lifted.
 
@@ -420,7 +439,6 @@ def _planted_poses(clip: Clip, positions, orientations, feet, plans, floor: np.n
     targets = np.full(shape + (3,), np.nan)
     goals = np.broadcast_to(np.eye(3), shape + (3, 3)).copy()
     lift = np.zeros(shape)
-    base_positions, base_orientations = joint_transforms(base, _leg_joints(feet)) if base is not None else (None, None)
     for k, (foot, plan) in enumerate(zip(feet, plans)):
         if not plan.runs:
             continue
@@ -432,8 +450,8 @@ def _planted_poses(clip: Clip, positions, orientations, feet, plans, floor: np.n
         toe = foot_points(clip, foot, (positions, orientations))[:, 1]
         planted, turned = ankle[middle], orientation[middle]
         if base is not None:
-            base_turns = base_orientations[:, foot.ankle]
-            planted = base_positions[run, foot.ankle]
+            base_turns = base.turns[:, k]
+            planted = base.ankles[run, k]
             turned = base_turns[run] @ transpose(base_turns[middle]) @ turned
         if not hold:
             turned = orientation[run]
@@ -478,7 +496,7 @@ def lock_feet(
     up: str = "y",
     root: int | None = None,
     floor: np.ndarray | None = None,
-    base: Clip | None = None,
+    base: Clip | BaseFeet | None = None,
     ease_frames: int | None = None,
     drop_frames: int | None = None,
     max_root_drop: float = DEFAULT_MAX_ROOT_DROP,
@@ -493,7 +511,8 @@ def lock_feet(
     is each foot's ground level along up, (feet,) or (feet, 2) for the ankle and the toe
     point (pass the base clip's ``ground_levels``; default this clip's own). ``base``, the
     clip whose contacts these are (same frames), plants each foot where the base's stands, as
-    the base's rolls (see `_planted_poses`); without it the foot is held still where the
+    the base's rolls (see `_planted_poses`; its `base_feet`, if made already, saves that work);
+    without it the foot is held still where the
     result put it at the run's middle. ``ease_frames``
     defaults to ``default_ease_frames(clip.frame_time)``, ``drop_frames`` (half width of the
     drop's envelope window) to ``default_drop_frames``; ``max_root_drop`` and ``max_sink`` are
@@ -535,8 +554,12 @@ def lock_feet(
 
     positions, orientations = joint_transforms(clip, _leg_joints(feet) + [root])
     plans = [_plan(contacts[:, k], ease_frames) for k in range(len(feet))]
-    if base is not None and (base.frame_count != frame_count or base.skeleton.joint_names != clip.skeleton.joint_names):
-        raise PcaBlendError(f"the base clip {base.name!r} does not have the frames and joints of {clip.name!r}")
+    base_clip = base.clip if isinstance(base, BaseFeet) else base
+    if base_clip is not None and (base_clip.frame_count != frame_count
+                                  or base_clip.skeleton.joint_names != clip.skeleton.joint_names):
+        raise PcaBlendError(f"the base clip {base_clip.name!r} does not have the frames and joints of {clip.name!r}")
+    if base_clip is not None and not (isinstance(base, BaseFeet) and base.feet == feet):
+        base = base_feet(base_clip, feet)
     targets, goals, lift = _planted_poses(clip, positions, orientations, feet, plans, floor, allowed, up_axis,
                                           hold_orientation, base)
     carrier = _root_carrier(clip, orientations, root, feet, up_axis)

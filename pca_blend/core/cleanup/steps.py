@@ -62,7 +62,7 @@ class Cleanup:
 
 def clean_up(rows: np.ndarray, raw: Clip | None, space: RowsAndClips, base_clip: Clip, settings: CleanupSettings,
              *, feet: tuple | None = None, contacts: np.ndarray | None = None, up: str = "y",
-             root: int | None = None, floor: np.ndarray | None = None) -> Cleanup:
+             root: int | None = None, floor: np.ndarray | None = None, base_feet=None) -> Cleanup:
     """Apply the clean-up that `settings` ask for to the blend (``rows`` made ``raw``).
 
     In order: joint limits, smoothing, the foot lock on the base clip's contacts, then the
@@ -71,7 +71,7 @@ def clean_up(rows: np.ndarray, raw: Clip | None, space: RowsAndClips, base_clip:
     ``contacts`` (F, feet) say where the base clip's feet stand (None: no feet, no lock);
     ``up`` and ``root`` (the motion root's joint index) which way the lock lowers the root, and
     through which joint. ``raw`` may be None (made from ``rows`` if needed); ``floor`` is the
-    base's `ground_levels` of the feet, if known already.
+    base's `ground_levels` of the feet and ``base_feet`` its `footlock.base_feet`, if known already.
     """
     clamp_held = clamp_again = jerk_before = jerk_after = None
     cleaned = rows
@@ -94,7 +94,8 @@ def clean_up(rows: np.ndarray, raw: Clip | None, space: RowsAndClips, base_clip:
 
         try:
             floor = ground_levels(base_clip, feet, up) if floor is None else floor
-            lock = lock_feet(clip, contacts, feet, up=up, root=root, floor=floor, base=base_clip)
+            lock = lock_feet(clip, contacts, feet, up=up, root=root, floor=floor,
+                             base=base_clip if base_feet is None else base_feet)
         except PcaBlendError as error:  # legs the IK cannot turn: leave them
             notes.append(f"feet not locked: {error}")
             lock = None

@@ -139,9 +139,11 @@ class PairConstants:
     limit_ranges: tuple[np.ndarray, np.ndarray] | None  # the inputs' ranges along them (None: not known)
     floor: np.ndarray | None  # the base's ground level per foot point (None: no feet, or not known)
     root: int  # the motion root's joint index in the base clip
+    base_feet: object = None  # the base's ankles the foot lock follows (`footlock.base_feet`; None: not known)
 
 
 def pair_constants(pair: PreparedPair) -> PairConstants:
+    from ..cleanup.footlock import base_feet
     from ..cleanup.limits import basis_ranges
     from ..gait.contacts import ground_levels
 
@@ -150,7 +152,8 @@ def pair_constants(pair: PreparedPair) -> PairConstants:
     basis = pair.space.limit_basis(pair.a_all, pair.b_all)
     return PairConstants(basis, basis_ranges(pair.a_all, pair.b_all, basis),
                          None if gait is None else ground_levels(base, gait.feet, pair.up),
-                         base.skeleton.joint_index(pair.motion_root))
+                         base.skeleton.joint_index(pair.motion_root),
+                         None if gait is None else base_feet(base, gait.feet))
 
 
 def finish_blend(pair: PreparedPair, analysis: Analysis, recipe: Recipe, n_components: int,
@@ -178,6 +181,6 @@ def finish_blend(pair: PreparedPair, analysis: Analysis, recipe: Recipe, n_compo
     gait = pair.base_gait
     done = clean_up(rows, raw, space, base, cleanup, feet=None if gait is None else gait.feet,
                     contacts=None if gait is None else gait.contacts, up=pair.up, root=constants.root,
-                    floor=constants.floor)
+                    floor=constants.floor, base_feet=constants.base_feet)
     return BlendResult(done.clip, pair, analysis, recipe, n_components, float(analysis.sigma_at(n_components)),
                        rows, raw, done)
