@@ -4,8 +4,8 @@ setting (Live) recomputes only the blend, its clean-up and the keys.
 
 Each stage is kept under a key of everything it depends on. The sources' key is a
 fingerprint of what reading them sees: the armatures and actions picked (by identity and
-name), every F-curve of each action's slot (path, index, mute, key count and a checksum of
-its key values), the bones' rest matrices, names and rotation modes, the layout pca_blend
+name), every F-curve of each action's slot (path, index, mute and its keys' frames and
+values), the bones' rest matrices, names and rotation modes, the layout pca_blend
 stored on an import, and the scene's frame rate. Any edit of a source action, a new action
 or armature, a new base or frame rate changes it; then everything is read and paired again.
 The pair's key adds the pairing settings (base, frames, alignment, facing, space, up, feet).
@@ -13,7 +13,6 @@ The pair's key adds the pairing settings (base, frames, alignment, facing, space
 
 from __future__ import annotations
 
-import zlib
 from dataclasses import dataclass
 
 import bpy
@@ -27,12 +26,14 @@ from .sources import Source, SourceClips
 
 
 def _curves_print(action: bpy.types.Action, slot) -> tuple:
+    """Per F-curve its path, index, mute and every key's frame and value, as bytes (a tuple
+    of bytes compares with memcmp: several times faster than a checksum of them)."""
     prints = []
     for curve in compat.action_fcurves(action, slot):
         points = curve.keyframe_points
         co = np.empty(2 * len(points), dtype=np.float32)
         points.foreach_get("co", co)
-        prints.append((curve.data_path, curve.array_index, curve.mute, len(points), zlib.crc32(co.tobytes())))
+        prints.append((curve.data_path, curve.array_index, curve.mute, co.tobytes()))
     return tuple(prints)
 
 
@@ -41,7 +42,7 @@ def _armature_print(obj: bpy.types.Object) -> tuple:
     matrices = np.empty(16 * len(bones), dtype=np.float32)
     bones.foreach_get("matrix_local", matrices)
     pose = obj.pose.bones if obj.pose is not None else ()
-    return (tuple(bone.name for bone in bones), zlib.crc32(matrices.tobytes()),
+    return (tuple(bone.name for bone in bones), matrices.tobytes(),
             tuple(pose_bone.rotation_mode for pose_bone in pose),
             str(obj.get(rigs.SKELETON_PROPERTY, "")), str(obj.get(rigs.SOURCE_PROPERTY, "")),
             str(obj.get(rigs.FRAME_TIME_PROPERTY, "")), str(rigs.stored_axes(obj)))
