@@ -6,7 +6,7 @@ import pytest
 from pca_blend.core.io.bvh import read_bvh
 from pca_blend.core.method.blend import BlendSettings, blend_clips
 from pca_blend.core.method.figures import blend_figures
-from pca_blend.core.method.pair import analysed_poses
+from pca_blend.core.method.pair import analysed_poses, rows_columns
 
 
 @pytest.fixture(scope="module")
@@ -148,7 +148,9 @@ def test_after_the_foot_lock_the_limits_hold_only_what_the_lock_wrote(walks, mon
     assert result.cleanup.foot_lock is not None and len(held) == 2 and held[0].held > 0
     legs = {j for foot in result.cleanup.feet for j in (foot.hip, foot.knee, foot.ankle)}
     labels = result.pair.channel_labels
-    joints = {labels[c].rsplit(".", 1)[0] for c in np.flatnonzero(held[1].per_channel)}
+    columns = rows_columns(result.pair, sorted(legs))  # the second pass holds these channels alone
+    assert held[1].values.shape[1] == len(columns)
+    joints = {labels[columns[c]].rsplit(".", 1)[0] for c in np.flatnonzero(held[1].per_channel)}
     names = {result.clip.skeleton.joints[j].name for j in legs}
     assert joints <= names, joints - names
     assert result.cleanup.clamp_held_after_lock == held[1].held

@@ -64,6 +64,19 @@ class BlockBasis:
         """The inverse of `coordinates`: ``coordinates @ B.T``."""
         return self._turned(coordinates, transpose=True)
 
+    def of_columns(self, columns) -> BlockBasis:
+        """The blocks within ``columns`` (each block lies wholly in them or out of them),
+        their columns numbered by place among ``columns``: the basis of those channels alone."""
+        place = {int(column): index for index, column in enumerate(columns)}
+        blocks = []
+        for block_columns, axes in self.blocks:
+            inside = [int(column) in place for column in block_columns]
+            if all(inside):
+                blocks.append((np.array([place[int(column)] for column in block_columns]), axes))
+            elif any(inside):
+                raise PcaBlendError(f"columns {list(columns)} cut the block of columns {list(block_columns)}")
+        return BlockBasis(tuple(blocks))
+
     def dense(self, channel_count: int) -> np.ndarray:
         """(K, K) the matrix B, for small K."""
         matrix = np.eye(channel_count)

@@ -103,36 +103,55 @@ def clean_up(rows: np.ndarray, raw: Clip | None, space: RowsAndClips, base_clip:
             clip = lock.clip
             notes.extend(f"foot lock: {note}" for note in lock.notes)
             if settings.clamp_deg is not None:
-                clip, clamp_again = _limited_again(cleaned, clip, space, settings.clamp_deg, turned_joints(feet))
+                clip, clamp_again = _limited_again(cleaned, clip, space, settings.clamp_deg, turned_joints(feet),
+                                                   every_joint=settings.smooth_hz is not None)
     return Cleanup(clip, settings.clamp_deg, clamp_held, clamp_again, settings.smooth_hz, jerk_before, jerk_after,
                    lock, contacts, feet, tuple(notes))
 
 
-def _limited_again(rows: np.ndarray, locked: Clip, space: RowsAndClips, widen_deg: float, turned: list[int]
-                   ) -> tuple[Clip, int]:
+def _limited_again(rows: np.ndarray, locked: Clip, space: RowsAndClips, widen_deg: float, turned: list[int],
+                   every_joint: bool) -> tuple[Clip, int]:
     """The locked clip (made from ``rows``, then the foot lock turned the ``turned`` joints)
     held within the limits again, and how many values were held.
 
     Only the turned joints are read back off the clip: every other joint's rows are still
-    ``rows`` (smoothing may have taken them past a limit the first pass held), and only the
-    joints a limit holds are made anew."""
+    ``rows``, held by the first pass. They are held again only with ``every_joint`` (smoothing
+    after the first pass may have taken them past a limit); only the joints a limit holds are
+    made anew."""
+    from .limits import BlockBasis
+
     if space.columns_of is None:
         limited, held = _limited(space.to_rows(locked, None), space, widen_deg, again=True)
         return (space.to_clip(limited, locked, None) if held else locked), held
     columns = space.columns_of(turned)
-    again = rows.copy()
-    again[:, columns] = space.to_rows(locked, columns)
-    limited, held = _limited(again, space, widen_deg, again=True)
-    if not held:
-        return locked, held
-    return space.to_clip(limited, locked, np.flatnonzero((limited != again).any(axis=0))), held
+    read = space.to_rows(locked, columns)
+    # A dense basis mixes every channel: no part of it holds on its own.
+    if every_joint or not (space.limit_basis is None or isinstance(space.limit_basis, BlockBasis)):
+        again = rows.copy()
+        again[:, columns] = read
+        limited, held = _limited(again, space, widen_deg, again=True)
+        changed = np.flatnonzero((limited != again).any(axis=0))
+    else:
+        part, held = _limited(read, space, widen_deg, again=True, columns=columns)
+        limited = rows.copy()
+        limited[:, columns] = part
+        changed = columns[(part != read).any(axis=0)]
+    return (space.to_clip(limited, locked, changed) if held else locked), held
 
 
-def _limited(rows: np.ndarray, space: RowsAndClips, widen_deg: float, again: bool = False) -> tuple[np.ndarray, int]:
+def _limited(rows: np.ndarray, space: RowsAndClips, widen_deg: float, again: bool = False,
+             columns: np.ndarray | None = None) -> tuple[np.ndarray, int]:
     """Rows held within the limits, and how many values were held; `again` for rows made from a
-    clip of rows held once (the joints the lock left alone hold exactly, not by round-off)."""
+    clip of rows held once (the joints the lock left alone hold exactly, not by round-off).
+    With ``columns`` (whole joints' blocks of the basis), ``rows`` are those columns alone."""
     from .limits import ROUND_OFF, clamp_to_inputs
 
-    clamped = clamp_to_inputs(rows, *space.input_ranges, widen_deg, space.limit_basis, space.limit_ranges,
-                              tolerance=ROUND_OFF if again else 0.0)
+    (a, b), basis, ranges = space.input_ranges, space.limit_basis, space.limit_ranges
+    if columns is not None:
+        basis = None if basis is None else basis.of_columns(columns)
+        if ranges is None:
+            a, b = a[:, columns], b[:, columns]
+        else:
+            ranges = (ranges[0][columns], ranges[1][columns])
+    clamped = clamp_to_inputs(rows, a, b, widen_deg, basis, ranges, tolerance=ROUND_OFF if again else 0.0)
     return clamped.values, int(clamped.held)
