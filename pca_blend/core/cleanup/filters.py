@@ -95,19 +95,46 @@ def _steady_states(sections: np.ndarray) -> np.ndarray:
     return np.stack([b1 - a1 + state_1, state_1], axis=1)
 
 
+BLOCK_FRAMES = 48  # frames a section filters with one matrix product (`_run_sections`)
+
+
+def _block_matrices(section: np.ndarray, length: int):
+    """One section over ``length`` frames as matrices: outputs ``y = T x + O s`` and the state
+    after them ``A^length s + W x`` for the inputs x (length,) and the state s (2,) before.
+
+    The section in state-space form: s' = A s + B x, y = s[0] + b0 x (direct form II
+    transposed), so T holds the impulse response b0, C B, C A B, ... (C = [1, 0])."""
+    b0, b1, b2, _, a1, a2 = section
+    transition = np.array([[-a1, 1.0], [-a2, 0.0]])
+    inflow = np.array([b1 - a1 * b0, b2 - a2 * b0])
+    powers = [np.eye(2)]
+    for _ in range(length):
+        powers.append(transition @ powers[-1])
+    response = np.array([b0] + [powers[k - 1][0] @ inflow for k in range(1, length)])
+    outputs = np.zeros((length, length))
+    for k in range(length):
+        outputs[k, :k + 1] = response[k::-1]
+    from_state = np.array([powers[k][0] for k in range(length)])  # (length, 2)
+    to_state = np.stack([powers[length - 1 - j] @ inflow for j in range(length)], axis=1)  # (2, length)
+    return outputs, from_state, powers[length], to_state
+
+
 def _run_sections(sections: np.ndarray, values: np.ndarray) -> np.ndarray:
     """Filter (F, C) along axis 0, each section in direct form II transposed, starting in the
-    steady state of the first row."""
-    output = values.copy()
-    for (b0, b1, b2, _, a1, a2), (zi0, zi1) in zip(sections, _steady_states(sections)):
+    steady state of the first row; BLOCK_FRAMES frames at a time as one matrix product
+    (`_block_matrices`: the same recursion, to rounding, without a Python step per frame)."""
+    output = np.array(values, dtype=float)
+    for section, (zi0, zi1) in zip(sections, _steady_states(sections)):
+        outputs, from_state, across, to_state = _block_matrices(section, BLOCK_FRAMES)
         # Every section has unit gain at 0 Hz, so each sees the first row as its steady input.
-        state_0, state_1 = zi0 * output[0], zi1 * output[0]
-        for frame in range(output.shape[0]):
-            x = output[frame]
-            y = b0 * x + state_0
-            state_0 = b1 * x - a1 * y + state_1
-            state_1 = b2 * x - a2 * y
-            output[frame] = y
+        state = np.stack([zi0 * output[0], zi1 * output[0]])  # (2, C)
+        for start in range(0, output.shape[0], BLOCK_FRAMES):
+            block = output[start:start + BLOCK_FRAMES]
+            count = block.shape[0]
+            filtered = outputs[:count, :count] @ block + from_state[:count] @ state
+            if count == BLOCK_FRAMES:  # (a shorter block is the last)
+                state = across @ state + to_state @ block
+            output[start:start + count] = filtered
     return output
 
 
