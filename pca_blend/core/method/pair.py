@@ -374,7 +374,8 @@ def result_clip(pair: PreparedPair, rows: np.ndarray, name: str, template: Clip 
     poses = space.decode(rows)
     base_clip = pair.base_clip
     own = pair.base_angles if part is None else pair.base_angles[:, part.columns]
-    angles = poses.angles.copy()
+    # The Euler space's decode gives the rows themselves: those are not written over.
+    angles = poses.angles.copy() if np.may_share_memory(poses.angles, rows) else poses.angles
     # The tangent space's decode makes each joint's channels continuous already (make_continuous).
     continuous = isinstance(space, TangentSpace)
     for order in set(layout.orders):  # the joints of one order together: (F, J, 3)
