@@ -171,7 +171,8 @@ def test_joints_the_lock_leaves_alone_keep_what_the_first_hold_made_of_them(moca
                            pair.space.limit_basis(pair.a_all, pair.b_all)).values
     first = result_clip(pair, held, result.name)
     skeleton = result.clip.skeleton
-    turned = {column for joint in turned_joints(result.cleanup.feet) for column in skeleton.joint_rotation_columns(joint)}
+    turned = {column for joint in turned_joints(result.cleanup.feet)
+              for column in skeleton.joint_rotation_columns(joint)}
     alone = [column for column in skeleton.rotation_columns() if column not in turned]
     assert result.cleanup.clamp_held_after_lock > 0
     np.testing.assert_array_equal(result.clip.motion[:, alone], first.motion[:, alone])
