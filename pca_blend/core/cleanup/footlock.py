@@ -82,6 +82,25 @@ class FootLock:
         return float(self.root_drop.max()) if self.root_drop.size else 0.0
 
 
+@dataclass(frozen=True, eq=False)
+class BaseFeet:
+    """What the planted poses take of the base clip (`_planted_poses`): its ankles' global
+    positions and orientations, made once where many blends on one base are locked (Live)."""
+
+    clip: Clip
+    feet: tuple[Foot, ...]
+    ankles: np.ndarray  # (F, feet, 3)
+    turns: np.ndarray  # (F, feet, 3, 3)
+
+
+def base_feet(base: Clip, feet) -> BaseFeet:
+    """The base clip's `BaseFeet` for ``feet``."""
+    feet = tuple(feet)
+    positions, orientations = joint_transforms(base, _leg_joints(feet))
+    ankles = [foot.ankle for foot in feet]
+    return BaseFeet(base, feet, positions[:, ankles], orientations[:, ankles])
+
+
 def default_ease_frames(frame_time: float) -> int:
     """round(EASE_SECONDS / frame_time), at least MIN_EASE_FRAMES."""
     return max(MIN_EASE_FRAMES, int(round(EASE_SECONDS / frame_time)))
@@ -235,14 +254,14 @@ def _sink(ankle: np.ndarray, toe: np.ndarray, floor: np.ndarray, up: np.ndarray)
     return np.maximum(floor[0] - ankle @ up, floor[1] - toe @ up)
 
 
-def _planted_lift(frames: np.ndarray, ankle: np.ndarray, orientation: np.ndarray, toe: np.ndarray,
-                  planted: np.ndarray, turned: np.ndarray, floor: np.ndarray, allowed: float, up: np.ndarray) -> float:
-    """How far one run's planted ankle points ``planted`` (n, 3) must rise for neither point
-    of the foot to lie more than ``allowed`` below its floor on any frame of the run, the foot
-    turned to ``turned`` (n, 3, 3) (joints below the ankle as they are)."""
+def _planted_sink(frames: np.ndarray, ankle: np.ndarray, orientation: np.ndarray, toe: np.ndarray,
+                  planted: np.ndarray, turned: np.ndarray, floor: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """(n,) how far the lower point of the foot lies below its floor on ``frames`` with the
+    ankle at ``planted`` (n, 3) and the foot turned to ``turned`` (n, 3, 3) (joints below the
+    ankle as they are); negative above it."""
     local_toe = np.einsum("fji,fj->fi", orientation[frames], toe[frames] - ankle[frames])
     toe_points = planted + np.einsum("fij,fj->fi", turned, local_toe)
-    return max(0.0, float(_sink(planted, toe_points, floor, up).max()) - allowed)
+    return _sink(planted, toe_points, floor, up)
 
 
 # -- the root --------------------------------------------------------------------------------
@@ -361,6 +380,11 @@ def _write_leg(motion: np.ndarray, columns, frames: np.ndarray, locals_) -> None
         motion[block] = nearest_triples(local, order, motion[block])
 
 
+def turned_joints(feet) -> list[int]:
+    """The joints whose rotation channels the lock writes: each leg's hip, knee and ankle."""
+    return [joint for foot in feet for joint in (foot.hip, foot.knee, foot.ankle)]
+
+
 def _leg_joints(feet) -> list[int | None]:
     """The joints of the legs (hip, knee, ankle, toe): forward kinematics needs only these
     and the joints above them."""
@@ -376,7 +400,7 @@ def _keep_out_of_floor(clip: Clip, feet, leg_columns, contacts: np.ndarray, floo
     positions, orientations = joint_transforms(clip, _leg_joints(feet))
     motion = clip.motion.copy()
     for k, foot in enumerate(feet):
-        sink = _sink(positions[:, foot.ankle], foot_points(clip, foot)[:, 1], floor[k], up)
+        sink = _sink(positions[:, foot.ankle], foot_points(clip, foot, (positions, orientations))[:, 1], floor[k], up)
         raise_by = np.where(contacts[:, k], 0.0, np.maximum(sink - allowed, 0.0))
         frames = np.flatnonzero(raise_by > 0.0)
         if not frames.size:
@@ -399,7 +423,7 @@ def _keep_out_of_floor(clip: Clip, feet, leg_columns, contacts: np.ndarray, floo
 
 
 def _planted_poses(clip: Clip, positions, orientations, feet, plans, floor: np.ndarray, allowed: float,
-                   up: np.ndarray, hold: bool, base: Clip | None):
+                   up: np.ndarray, hold: bool, base: BaseFeet | None):
     """(F, feet, 3) planted ankle points and (F, feet, 3, 3) foot orientations on each run's
     frames (NaN and the identity elsewhere), and (F, feet) how far each run was lifted.
 
@@ -415,23 +439,27 @@ def _planted_poses(clip: Clip, positions, orientations, feet, plans, floor: np.n
     targets = np.full(shape + (3,), np.nan)
     goals = np.broadcast_to(np.eye(3), shape + (3, 3)).copy()
     lift = np.zeros(shape)
-    base_positions, base_orientations = joint_transforms(base, _leg_joints(feet)) if base is not None else (None, None)
     for k, (foot, plan) in enumerate(zip(feet, plans)):
+        if not plan.runs:
+            continue
+        # Every run at once: its frames, and each frame's run middle.
+        lengths = [stop - start for start, stop in plan.runs]
+        run = np.concatenate([np.arange(start, stop) for start, stop in plan.runs])
+        middle = np.repeat(plan.middles, lengths)
         ankle, orientation = positions[:, foot.ankle], orientations[:, foot.ankle]
-        toe = foot_points(clip, foot)[:, 1]
-        for (start, stop), middle in zip(plan.runs, plan.middles):
-            run = np.arange(start, stop)
-            planted = np.broadcast_to(ankle[middle], (len(run), 3)).copy()
-            turned = np.broadcast_to(orientation[middle], (len(run), 3, 3)).copy()
-            if base is not None:
-                own = base_orientations[run, foot.ankle] @ transpose(base_orientations[middle, foot.ankle])
-                planted = base_positions[run, foot.ankle].copy()
-                turned = own @ turned
-            if not hold:
-                turned = orientation[run]
-            lift[run, k] = _planted_lift(run, ankle, orientation, toe, planted, turned, floor[k], allowed, up)
-            targets[run, k] = planted + lift[run, k, None] * up
-            goals[run, k] = turned
+        toe = foot_points(clip, foot, (positions, orientations))[:, 1]
+        planted, turned = ankle[middle], orientation[middle]
+        if base is not None:
+            base_turns = base.turns[:, k]
+            planted = base.ankles[run, k]
+            turned = base_turns[run] @ transpose(base_turns[middle]) @ turned
+        if not hold:
+            turned = orientation[run]
+        sink = _planted_sink(run, ankle, orientation, toe, planted, turned, floor[k], up)
+        run_lift = np.maximum(np.maximum.reduceat(sink, np.cumsum([0] + lengths[:-1])) - allowed, 0.0)
+        lift[run, k] = np.repeat(run_lift, lengths)
+        targets[run, k] = planted + lift[run, k, None] * up
+        goals[run, k] = turned
     return targets, goals, lift
 
 
@@ -468,7 +496,7 @@ def lock_feet(
     up: str = "y",
     root: int | None = None,
     floor: np.ndarray | None = None,
-    base: Clip | None = None,
+    base: Clip | BaseFeet | None = None,
     ease_frames: int | None = None,
     drop_frames: int | None = None,
     max_root_drop: float = DEFAULT_MAX_ROOT_DROP,
@@ -483,7 +511,8 @@ def lock_feet(
     is each foot's ground level along up, (feet,) or (feet, 2) for the ankle and the toe
     point (pass the base clip's ``ground_levels``; default this clip's own). ``base``, the
     clip whose contacts these are (same frames), plants each foot where the base's stands, as
-    the base's rolls (see `_planted_poses`); without it the foot is held still where the
+    the base's rolls (see `_planted_poses`; its `base_feet`, if made already, saves that work);
+    without it the foot is held still where the
     result put it at the run's middle. ``ease_frames``
     defaults to ``default_ease_frames(clip.frame_time)``, ``drop_frames`` (half width of the
     drop's envelope window) to ``default_drop_frames``; ``max_root_drop`` and ``max_sink`` are
@@ -525,8 +554,12 @@ def lock_feet(
 
     positions, orientations = joint_transforms(clip, _leg_joints(feet) + [root])
     plans = [_plan(contacts[:, k], ease_frames) for k in range(len(feet))]
-    if base is not None and (base.frame_count != frame_count or base.skeleton.joint_names != clip.skeleton.joint_names):
-        raise PcaBlendError(f"the base clip {base.name!r} does not have the frames and joints of {clip.name!r}")
+    base_clip = base.clip if isinstance(base, BaseFeet) else base
+    if base_clip is not None and (base_clip.frame_count != frame_count
+                                  or base_clip.skeleton.joint_names != clip.skeleton.joint_names):
+        raise PcaBlendError(f"the base clip {base_clip.name!r} does not have the frames and joints of {clip.name!r}")
+    if base_clip is not None and not (isinstance(base, BaseFeet) and base.feet == feet):
+        base = base_feet(base_clip, feet)
     targets, goals, lift = _planted_poses(clip, positions, orientations, feet, plans, floor, allowed, up_axis,
                                           hold_orientation, base)
     carrier = _root_carrier(clip, orientations, root, feet, up_axis)

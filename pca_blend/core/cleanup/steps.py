@@ -33,11 +33,14 @@ class CleanupSettings:
 class RowsAndClips:
     """How the clean-up moves between a blend's rows (the rotation space) and clips."""
 
-    to_clip: Callable[[np.ndarray, Clip | None], Clip]  # rows -> clip (position channels from the clip given)
-    to_rows: Callable[[Clip], np.ndarray]  # clip -> rows, as the analysis sees it
+    # rows -> clip (position channels from the clip given); with columns of the rows, only
+    # their joints are made anew, the rest is the clip given's (which these rows made)
+    to_clip: Callable[[np.ndarray, Clip | None, np.ndarray | None], Clip]
+    to_rows: Callable[[Clip, np.ndarray | None], np.ndarray]  # clip -> rows (or those columns), as the analysis sees it
     input_ranges: tuple[np.ndarray, np.ndarray]  # all of A's and B's rows: the joint limits keep to them
     limit_basis: BlockBasis | np.ndarray | None = None  # the axes the joint limits hold (None: each channel)
     limit_ranges: tuple[np.ndarray, np.ndarray] | None = None  # `limits.basis_ranges` of the inputs, if known
+    columns_of: Callable[[list[int]], np.ndarray] | None = None  # a clip's joints -> their columns of the rows
 
 
 @dataclass(frozen=True)
@@ -59,7 +62,7 @@ class Cleanup:
 
 def clean_up(rows: np.ndarray, raw: Clip | None, space: RowsAndClips, base_clip: Clip, settings: CleanupSettings,
              *, feet: tuple | None = None, contacts: np.ndarray | None = None, up: str = "y",
-             root: int | None = None, floor: np.ndarray | None = None) -> Cleanup:
+             root: int | None = None, floor: np.ndarray | None = None, base_feet=None) -> Cleanup:
     """Apply the clean-up that `settings` ask for to the blend (``rows`` made ``raw``).
 
     In order: joint limits, smoothing, the foot lock on the base clip's contacts, then the
@@ -68,7 +71,7 @@ def clean_up(rows: np.ndarray, raw: Clip | None, space: RowsAndClips, base_clip:
     ``contacts`` (F, feet) say where the base clip's feet stand (None: no feet, no lock);
     ``up`` and ``root`` (the motion root's joint index) which way the lock lowers the root, and
     through which joint. ``raw`` may be None (made from ``rows`` if needed); ``floor`` is the
-    base's `ground_levels` of the feet, if known already.
+    base's `ground_levels` of the feet and ``base_feet`` its `footlock.base_feet`, if known already.
     """
     clamp_held = clamp_again = jerk_before = jerk_after = None
     cleaned = rows
@@ -81,17 +84,18 @@ def clean_up(rows: np.ndarray, raw: Clip | None, space: RowsAndClips, base_clip:
         jerk_before = mean_jerk(cleaned, frame_time)
         cleaned = lowpass(cleaned, frame_time, settings.smooth_hz)
         jerk_after = mean_jerk(cleaned, frame_time)
-    clip = raw if cleaned is rows and raw is not None else space.to_clip(cleaned, None)
+    clip = raw if cleaned is rows and raw is not None else space.to_clip(cleaned, None, None)
 
     lock = None
     notes = []
     if settings.foot_lock and feet is not None:
         from ..gait.contacts import ground_levels
-        from .footlock import lock_feet
+        from .footlock import lock_feet, turned_joints
 
         try:
             floor = ground_levels(base_clip, feet, up) if floor is None else floor
-            lock = lock_feet(clip, contacts, feet, up=up, root=root, floor=floor, base=base_clip)
+            lock = lock_feet(clip, contacts, feet, up=up, root=root, floor=floor,
+                             base=base_clip if base_feet is None else base_feet)
         except PcaBlendError as error:  # legs the IK cannot turn: leave them
             notes.append(f"feet not locked: {error}")
             lock = None
@@ -99,18 +103,55 @@ def clean_up(rows: np.ndarray, raw: Clip | None, space: RowsAndClips, base_clip:
             clip = lock.clip
             notes.extend(f"foot lock: {note}" for note in lock.notes)
             if settings.clamp_deg is not None:
-                limited, clamp_again = _limited(space.to_rows(clip), space, settings.clamp_deg, again=True)
-                if clamp_again:
-                    clip = space.to_clip(limited, clip)
+                clip, clamp_again = _limited_again(cleaned, clip, space, settings.clamp_deg, turned_joints(feet),
+                                                   every_joint=settings.smooth_hz is not None)
     return Cleanup(clip, settings.clamp_deg, clamp_held, clamp_again, settings.smooth_hz, jerk_before, jerk_after,
                    lock, contacts, feet, tuple(notes))
 
 
-def _limited(rows: np.ndarray, space: RowsAndClips, widen_deg: float, again: bool = False) -> tuple[np.ndarray, int]:
+def _limited_again(rows: np.ndarray, locked: Clip, space: RowsAndClips, widen_deg: float, turned: list[int],
+                   every_joint: bool) -> tuple[Clip, int]:
+    """The locked clip (made from ``rows``, then the foot lock turned the ``turned`` joints)
+    held within the limits again, and how many values were held.
+
+    Only the turned joints are read back off the clip: every other joint's rows are still
+    ``rows``, held by the first pass. They are held again only with ``every_joint`` (smoothing
+    after the first pass may have taken them past a limit); only the joints a limit holds are
+    made anew."""
+    from .limits import BlockBasis
+
+    if space.columns_of is None:
+        limited, held = _limited(space.to_rows(locked, None), space, widen_deg, again=True)
+        return (space.to_clip(limited, locked, None) if held else locked), held
+    columns = space.columns_of(turned)
+    read = space.to_rows(locked, columns)
+    # A dense basis mixes every channel: no part of it holds on its own.
+    if every_joint or not (space.limit_basis is None or isinstance(space.limit_basis, BlockBasis)):
+        again = rows.copy()
+        again[:, columns] = read
+        limited, held = _limited(again, space, widen_deg, again=True)
+        changed = np.flatnonzero((limited != again).any(axis=0))
+    else:
+        part, held = _limited(read, space, widen_deg, again=True, columns=columns)
+        limited = rows.copy()
+        limited[:, columns] = part
+        changed = columns[(part != read).any(axis=0)]
+    return (space.to_clip(limited, locked, changed) if held else locked), held
+
+
+def _limited(rows: np.ndarray, space: RowsAndClips, widen_deg: float, again: bool = False,
+             columns: np.ndarray | None = None) -> tuple[np.ndarray, int]:
     """Rows held within the limits, and how many values were held; `again` for rows made from a
-    clip of rows held once (the joints the lock left alone hold exactly, not by round-off)."""
+    clip of rows held once (the joints the lock left alone hold exactly, not by round-off).
+    With ``columns`` (whole joints' blocks of the basis), ``rows`` are those columns alone."""
     from .limits import ROUND_OFF, clamp_to_inputs
 
-    clamped = clamp_to_inputs(rows, *space.input_ranges, widen_deg, space.limit_basis, space.limit_ranges,
-                              tolerance=ROUND_OFF if again else 0.0)
+    (a, b), basis, ranges = space.input_ranges, space.limit_basis, space.limit_ranges
+    if columns is not None:
+        basis = None if basis is None else basis.of_columns(columns)
+        if ranges is None:
+            a, b = a[:, columns], b[:, columns]
+        else:
+            ranges = (ranges[0][columns], ranges[1][columns])
+    clamped = clamp_to_inputs(rows, a, b, widen_deg, basis, ranges, tolerance=ROUND_OFF if again else 0.0)
     return clamped.values, int(clamped.held)
