@@ -145,7 +145,7 @@ def test_a_dtw_band_too_narrow_for_any_path_falls_back_naming_the_band_option(wa
     shorter = b.with_motion(b.motion[:181], source="shorter.bvh")  # 3 s against 4 s: off the grid's diagonal
     pair = prepare_pair(shorter, b, align="dtw", dtw_band=1e-4)
     assert pair.pairing.mode == "resample"
-    assert "widen --dtw-band" in pair.pairing.warnings[0]
+    assert "widen the warp band (--dtw-band)" in pair.pairing.warnings[0]
 
 
 def test_the_dtw_band_reaches_the_time_warp(walks):

@@ -2,9 +2,11 @@
 
 import types
 
+import numpy as np
 import pytest
 
 from pca_blend.core.io.bvh import read_bvh
+from helpers import draw_panel
 
 properties = pytest.importorskip("pca_blend.blender.properties")
 
@@ -108,3 +110,49 @@ def test_a_stage_that_cannot_run_is_said_in_the_operators_report(scene, bpy_modu
     warnings = [message for kinds, message in reports if 'WARNING' in kinds]
     assert any("foot lock" in message and "skipped" in message for message in warnings), reports
     assert any("resampling" in message for message in warnings), reports
+
+
+def test_the_warp_band_is_offered_for_a_time_warp_and_reaches_its_pairing(imported, bpy_module):
+    from pca_blend.blender import properties, workflow
+    from pca_blend.blender.operators import PCABLEND_OT_bake
+
+    def offered():
+        return any(name == "prop" and args[1] == "dtw_band" for name, args, _ in draw_panel(bpy_module))
+
+    imported.align = "cycle"
+    assert not offered()
+    key = properties.current_analysis_key(imported)
+    imported.dtw_band = 2.0
+    assert properties.current_analysis_key(imported) == key  # no time warp: the band plays no part
+    imported.align = "dtw"
+    assert offered()
+    imported.dtw_band = 0.5
+    key = properties.current_analysis_key(imported)
+    baked = workflow.bake_scene(bpy_module.context)
+    assert baked.result.pair.pairing.mode == "dtw" and baked.result.pair.pairing.details["dtw_band_seconds"] == 0.5
+    imported.dtw_band = 0.01  # the warp held to the diagonal of the stretched timelines
+    assert properties.current_analysis_key(imported) != key  # the analysis shows as stale
+    result, reports = _run(PCABLEND_OT_bake, bpy_module.context)
+    assert result == {'FINISHED'}
+    narrow = workflow.bake_scene(bpy_module.context).result.pair.pairing
+    wide = baked.result.pair.pairing
+    assert narrow.details["dtw_band_seconds"] == pytest.approx(0.01)
+    assert np.abs(narrow.fit_a - wide.fit_a).max() > 1.0  # frames apart: the band changed the warp of A
+
+
+def test_a_live_result_follows_the_warp_band(imported, bpy_module):
+    from helpers import max_rotation_difference_deg
+    from pca_blend.blender import live, pipeline, workflow
+    from pca_blend.core.method.blend import BlendSettings, blend_clips
+
+    imported.align, imported.pick_n_by_sigma, imported.n_components = "dtw", False, 4
+    workflow.bake_scene(bpy_module.context)
+    wide = pipeline.extract_clip(imported.result)
+    imported.live = True
+    imported.dtw_band = 0.01
+    assert live.rebake_if_live(bpy_module.context)
+    expected = blend_clips(pipeline.extract_clip(imported.source_a), pipeline.extract_clip(imported.source_b),
+                           BlendSettings(n_components=4, align="dtw", dtw_band=imported.dtw_band)).clip
+    narrow = pipeline.extract_clip(imported.result)
+    assert max_rotation_difference_deg(expected, narrow) < 0.001
+    assert max_rotation_difference_deg(wide, narrow) > 0.1

@@ -23,7 +23,7 @@ from . import properties
 # The settings whose change re-bakes a live result.
 LIVE_PROPERTIES = (
     "n_components", "sigma_target", "pick_n_by_sigma", "recipe", "custom_recipe", "base", "frame_count",
-    "align", "align_facing", "space", "up", "foot_lock", "use_smooth", "smooth_hz", "use_clamp", "clamp_deg",
+    "align", "dtw_band", "align_facing", "space", "up", "foot_lock", "use_smooth", "smooth_hz", "use_clamp", "clamp_deg",
 )
 
 _OWNER = object()  # identifies this module's message bus subscriptions

@@ -8,7 +8,7 @@ name), every F-curve of each action's slot (path, index, mute and its keys' fram
 values), the bones' rest matrices, names and rotation modes, the layout pca_blend
 stored on an import, and the scene's frame rate. Any edit of a source action, a new action
 or armature, a new base or frame rate changes it; then everything is read and paired again.
-The pair's key adds the pairing settings (base, frames, alignment, facing, space, up, feet).
+The pair's key adds the pairing settings (base, frames, alignment and a time warp's band, facing, space, up, feet).
 """
 
 from __future__ import annotations
@@ -94,14 +94,14 @@ def prepared(key: tuple, read_clips: SourceClips, chosen) -> PreparedPair:
     `key`; paired anew if the pairing settings differ from the kept pair's."""
     if _kept.sources_key != key or _kept.read is not read_clips:
         raise ValueError("pair the sources `read` gave for this key")
-    pair_key = (chosen.base, chosen.frame_count, chosen.align, chosen.align_facing, chosen.space, chosen.up,
-                chosen.feet)
+    pair_key = _pair_key(chosen)
     if _kept.pair_key != pair_key or _kept.pair is None:
         _kept.pair = _kept.analysis = _kept.constants = None
         _kept.pair = prepare_pair(read_clips.clip_a, read_clips.clip_b, base=chosen.base,
                                   frame_count=chosen.frame_count, align=chosen.align,
                                   align_facing=chosen.align_facing, space=chosen.space, up=chosen.up,
-                                  feet=chosen.feet, still_a=read_clips.still_a, still_b=read_clips.still_b)
+                                  feet=chosen.feet, still_a=read_clips.still_a, still_b=read_clips.still_b,
+                                  dtw_band=chosen.dtw_band)
         _kept.pair_key = pair_key
     return _kept.pair
 
@@ -122,5 +122,11 @@ def has_read(key: tuple) -> bool:
 
 
 def has_pair(key: tuple, chosen) -> bool:
-    return has_read(key) and _kept.pair is not None and _kept.pair_key == (
-        chosen.base, chosen.frame_count, chosen.align, chosen.align_facing, chosen.space, chosen.up, chosen.feet)
+    return has_read(key) and _kept.pair is not None and _kept.pair_key == _pair_key(chosen)
+
+
+def _pair_key(chosen) -> tuple:
+    """The settings (BlendSettings) a pairing depends on."""
+    band = chosen.dtw_band if chosen.align == "dtw" else None
+    return (chosen.base, chosen.frame_count, chosen.align, band, chosen.align_facing, chosen.space, chosen.up,
+            chosen.feet)

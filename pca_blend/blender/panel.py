@@ -34,6 +34,8 @@ class PCABLEND_PT_main(bpy.types.Panel):
         row = box.row(align=True)
         row.prop(settings, "base", expand=True)
         box.prop(settings, "align")
+        if settings.align == 'dtw':
+            box.prop(settings, "dtw_band")
         box.prop(settings, "align_facing")
         box.prop(settings, "space")
         box.prop(settings, "up")

@@ -7,6 +7,7 @@ from bpy.props import (
 
 from ..core.method import analysis
 from ..core.cleanup.steps import DEFAULT_CLAMP_DEG
+from ..core.align.dtw import DEFAULT_BAND_SECONDS
 from ..core.io.inputs import MAX_FRAMES
 from ..core.method.pair import DEFAULT_ALIGN
 from ..core.method.spaces import DEFAULT_SPACE
@@ -101,6 +102,11 @@ class PCABLEND_PG_settings(bpy.types.PropertyGroup):
     base: EnumProperty(name="Base", items=BASE_ITEMS, default='B')
     align: EnumProperty(name="Align", items=ALIGN_ITEMS, default=DEFAULT_ALIGN,
                         description="How the frames of the two clips are paired for the analysis")
+    dtw_band: FloatProperty(
+        name="Warp band", default=DEFAULT_BAND_SECONDS, min=0.01, soft_max=10.0, unit='TIME_ABSOLUTE',
+        description="Time warp: how far the warp may stray, in seconds, from the two clips' timelines "
+                    "stretched onto each other (wider finds warps further off, at more cost; batch: --dtw-band)",
+    )
     space: EnumProperty(name="Rotation space", items=SPACE_ITEMS, default=DEFAULT_SPACE,
                         description="The coordinates the PCA sees")
     up: EnumProperty(name="Up axis", items=UP_ITEMS, default='AUTO',
@@ -230,8 +236,9 @@ def current_analysis_key(settings: PCABLEND_PG_settings) -> str:
         action = picked_action(obj, action)
         sources += [obj.name if obj else "", action.name if action else ""]
     feet = ",".join(foot.name for foot in settings.feet)
-    return "|".join([*sources, settings.base, str(settings.frame_count), settings.align, str(settings.align_facing),
-                     settings.space, settings.up, feet])
+    band = repr(settings.dtw_band) if settings.align == 'dtw' else ""  # the band matters to a time warp only
+    return "|".join([*sources, settings.base, str(settings.frame_count), settings.align, band,
+                     str(settings.align_facing), settings.space, settings.up, feet])
 
 
 def up_axis(settings: PCABLEND_PG_settings) -> str | None:

@@ -23,6 +23,7 @@ def blend_settings(settings) -> BlendSettings:
     return BlendSettings(
         recipe=properties.recipe_text(settings), base=settings.base.lower(),
         frame_count=settings.frame_count or None, align=settings.align, align_facing=settings.align_facing,
+        dtw_band=settings.dtw_band,
         space=settings.space, up=properties.up_axis(settings), feet=properties.feet_names(settings),
         n_components=None if by_sigma else properties.effective_n(settings),
         sigma=settings.sigma_target if by_sigma else None,

@@ -245,7 +245,7 @@ def align_dtw(a: Timeline, b: Timeline, base: str, frame_count: int | None,
         paired = warp_times(base_times, base_clip.features(), other_times, other_clip.features(),
                             max_slope=DTW_MAX_SLOPE, band=band)
     except PcaBlendError as error:  # e.g. a band too narrow for any path, or too many cells
-        widen = "widen --dtw-band" if band is not None else "give --dtw-band"
+        widen = "widen the warp band (--dtw-band)" if band is not None else "give a warp band (--dtw-band)"
         return _fallback(a, b, base, frame_count, "dtw",
                          f"no time warp: {error}; to time-warp these clips, {widen} or trim them "
                          "(or choose --align cycle)")
