@@ -182,3 +182,14 @@ def samples_or_mocap():
     if not files:
         pytest.skip("no BVH files available")
     return files[0]
+
+
+def test_the_bone_space_rotations_are_the_rest_inverse_times_r_times_the_rest():
+    from pca_blend.blender.channels import _in_bone_space
+    from pca_blend.core.rotations.so3 import exp
+
+    rng = np.random.default_rng(5)
+    rotations = exp(rng.uniform(-3.0, 3.0, (40, 7, 3)))
+    rests = exp(rng.uniform(-3.0, 3.0, (7, 3)))
+    expected = np.swapaxes(rests, -1, -2) @ rotations @ rests
+    assert np.abs(_in_bone_space(rotations, rests) - expected).max() < 1e-15

@@ -193,6 +193,19 @@ def read_clip(obj: bpy.types.Object, name: str | None = None) -> Clip:
 CurveValues = tuple[str, int, str, np.ndarray]
 
 
+def _in_bone_space(rotations: np.ndarray, rests: np.ndarray) -> np.ndarray:
+    """(F, G, 3, 3) M0⁻¹ · R · M0 of each joint g's rotations R and its rest M0 (G, 3, 3).
+
+    As a linear map of R's nine entries (row-major: vec(M0ᵀ R M0) = vec(R) (M0 ⊗ M0)), one
+    (F, 9) @ (9, 9) product per joint instead of 2·F·G products of 3 x 3 matrices.
+    """
+    frames, count = rotations.shape[:2]
+    result = np.empty_like(rotations)
+    for g in range(count):
+        result[:, g] = (rotations[:, g].reshape(frames, 9) @ np.kron(rests[g], rests[g])).reshape(frames, 3, 3)
+    return result
+
+
 def _joint_curves(obj: bpy.types.Object, clip: Clip, joints: Iterable[int], *,
                   start_near_zero: bool = False) -> list[CurveValues]:
     """Every F-curve that keys the clip on `joints`, each bone in its own rotation mode.
@@ -216,8 +229,7 @@ def _joint_curves(obj: bpy.types.Object, clip: Clip, joints: Iterable[int], *,
         columns = np.array([skeleton.joint_rotation_columns(i) for i in indices])  # (G, 3)
         file_rotations = euler_to_matrix(clip.motion[:, columns], order)  # (F, G, 3, 3)
         group_rests = np.array([rest_of[i] for i in indices])
-        values = bone_values(mode, np.swapaxes(group_rests, -1, -2) @ file_rotations @ group_rests,
-                             start_near_zero=start_near_zero)
+        values = bone_values(mode, _in_bone_space(file_rotations, group_rests), start_near_zero=start_near_zero)
         prop = rotation_property(mode)[0]
         for position, index in enumerate(indices):
             name = skeleton.joints[index].name
