@@ -20,7 +20,7 @@ import numpy as np
 from ..errors import PcaBlendError
 from ..gait.contacts import Foot, foot_points, leg_length
 from ..motion.clip import Clip
-from ..motion.kinematics import joint_transforms
+from ..motion.kinematics import joint_frames
 from ..rotations.so3 import geodesic_angle
 from ..gait.contacts import ground_levels
 from ..motion.axes import up_vector
@@ -35,26 +35,27 @@ ACCELERATION_ROUND_OFF = 64.0 * np.finfo(float).eps
 def root_vertical_acceleration(clip: Clip, root: int | None = None, up: str = "y") -> np.ndarray:
     """(F - 2,) |second difference| of the root joint's world height per s², file units."""
     root = top_joint(clip.skeleton) if root is None else root
-    height = joint_transforms(clip, [root])[0][:, root] @ up_vector(up)
+    height = joint_frames(clip, [root])[root][0] @ up_vector(up)
     return np.abs(np.diff(height, 2)) / clip.frame_time**2
 
 
 def acceleration_round_off(clip: Clip, root: int | None = None, up: str = "y") -> float:
     """What `root_vertical_acceleration` can read from rounding alone, file units per s²."""
     root = top_joint(clip.skeleton) if root is None else root
-    height = joint_transforms(clip, [root])[0][:, root] @ up_vector(up)
+    height = joint_frames(clip, [root])[root][0] @ up_vector(up)
     scale = float(np.abs(height).max(initial=0.0))
     return ACCELERATION_ROUND_OFF * scale / clip.frame_time**2
 
 
 def knee_angular_speed(clip: Clip, feet: tuple[Foot, ...]) -> np.ndarray:
     """(F - 1, feet) turn of each knee's local rotation from one frame to the next, °/s."""
-    orientations = joint_transforms(clip, [foot.knee for foot in feet])[1]
+    # The memo's joints one by one (`joint_frames`): no (F, J, 3, 3) array of every joint.
+    transforms = joint_frames(clip, [foot.knee for foot in feet])
     speeds = []
     for foot in feet:
         parent = clip.skeleton.joints[foot.knee].parent
-        local = orientations[:, foot.knee] if parent < 0 else (
-            np.swapaxes(orientations[:, parent], -1, -2) @ orientations[:, foot.knee])
+        knee = transforms[foot.knee][1]
+        local = knee if parent < 0 else np.swapaxes(transforms[parent][1], -1, -2) @ knee
         speeds.append(np.degrees(geodesic_angle(local[:-1], local[1:])) / clip.frame_time)
     return np.stack(speeds, axis=1) if speeds else np.zeros((max(clip.frame_count - 1, 0), 0))
 
