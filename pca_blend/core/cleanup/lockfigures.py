@@ -99,15 +99,18 @@ def lock_figures(base_clip: Clip, inputs: tuple[Clip, ...], raw_clip: Clip, lock
     root = locked.root if root is None else root
     leg = min(leg_length(base_clip.skeleton, foot) for foot in feet)
     result = locked.clip
-    acceleration = _percentile(root_vertical_acceleration(result, root, up))
+    # Each clip's figures one after the other, so that its joints are still in the FK memo
+    # (which keeps about two clips' legs at 100k frames) when the next figure asks for them;
+    # the raw clip last, whose feet `blend_figures` measures next.
     base_acceleration = _percentile(root_vertical_acceleration(base_clip, root, up))
     base_moves = base_acceleration > acceleration_round_off(base_clip, root, up)
-    knee_inputs = [_max(knee_angular_speed(clip, _same_legs(clip, base_clip, feet))) for clip in inputs]
-    knee_result = _max(knee_angular_speed(result, feet))
-    knee_raw = _max(knee_angular_speed(raw_clip, feet))
-    fastest_input = max(knee_inputs, default=0.0)
     floor = ground_levels(base_clip, feet, up)
+    knee_inputs = [_max(knee_angular_speed(clip, _same_legs(clip, base_clip, feet))) for clip in inputs]
+    fastest_input = max(knee_inputs, default=0.0)
+    acceleration = _percentile(root_vertical_acceleration(result, root, up))
+    knee_result = _max(knee_angular_speed(result, feet))
     sink = _max(sink_below_floor(result, feet, floor, up)) / leg
+    knee_raw = _max(knee_angular_speed(raw_clip, feet))
     raw_sink = _max(sink_below_floor(raw_clip, feet, floor, up)) / leg
     drop = locked.root_drop
     return {

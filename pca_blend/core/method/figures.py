@@ -116,21 +116,23 @@ def blend_figures(result: BlendResult) -> dict:
         "notes": list(cleanup.notes),
     }
     base_clip = pair.base_clip
+    gait = pair.base_gait
+    up = pair.up
+    # The base's skate first and the raw blend's right after the lock's figures, which end on
+    # the raw blend: each clip's feet are then still in the FK memo when they are asked again.
+    own = None if gait is None else _skate(base_clip, gait.contacts, gait.feet, up)
     if lock is not None:
         from ..cleanup.lockfigures import lock_figures
 
         figures["foot_lock"] = lock_figures(base_clip, (pair.clip_a, pair.clip_b), result.raw_clip, lock,
                                             cleanup.feet, up=pair.up)
-    gait = pair.base_gait
     if gait is None:  # a skeleton without feet: no contacts to measure
         figures.update({"contact_frames": 0, "foot_skate": None, "foot_skate_note": "no feet found"})
         return figures
     feet, contacts = gait.feet, gait.contacts
     # Ease frames, where the lock blends in and out, are left out of the cleaned measure.
     ease = None if lock is None else lock.ease
-    up = pair.up
-    raw, cleaned, own = (_skate(result.raw_clip, contacts, feet, up), _skate(result.clip, contacts, feet, up, ease),
-                         _skate(base_clip, contacts, feet, up))
+    raw, cleaned = _skate(result.raw_clip, contacts, feet, up), _skate(result.clip, contacts, feet, up, ease)
     figures["contact_frames"] = int(np.count_nonzero(contacts))
     figures["foot_skate"] = {
         "result_leg_lengths_per_s": cleaned["leg_lengths_per_s"], "result_units_per_s": cleaned["units_per_s"],
