@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import PcaBlendError
-from ..gait.contacts import Foot, foot_points, leg_length
+from ..gait.contacts import Foot, feet_points, leg_length
 from ..motion.clip import Clip
 from ..motion.kinematics import joint_frames
 from ..rotations.so3 import geodesic_angle
@@ -64,8 +64,9 @@ def sink_below_floor(clip: Clip, feet: tuple[Foot, ...], floor: np.ndarray, up: 
     """(F, feet) how far the lower of each foot's ankle and toe points lies below its floor
     ((feet, 2): ankle, toe), file units; negative above it."""
     axis = up_vector(up)
-    columns = [np.maximum(floor[k, 0] - points[:, 0] @ axis, floor[k, 1] - points[:, 1] @ axis)
-               for k, points in enumerate(foot_points(clip, foot) for foot in feet)]
+    points = feet_points(clip, feet)  # (F, feet, 2, 3): one look-up in the FK memo for all the feet
+    columns = [np.maximum(floor[k, 0] - points[:, k, 0] @ axis, floor[k, 1] - points[:, k, 1] @ axis)
+               for k in range(len(feet))]
     return np.stack(columns, axis=1)
 
 

@@ -54,7 +54,7 @@ class FootSkate:
     contact_frames: int  # foot-frames in contact (a frame where two feet stand counts twice)
 
 
-def _feet_points(clip: Clip, feet: Sequence[Foot]) -> np.ndarray:
+def feet_points(clip: Clip, feet: Sequence[Foot]) -> np.ndarray:
     """(F, len(feet), 2, 3) global ankle and toe points of each foot, one FK pass."""
     transforms = joint_frames(clip, [j for foot in feet for j in (foot.ankle, foot.toe)])
     result = np.empty((clip.frame_count, len(feet), 2, 3))
@@ -73,7 +73,7 @@ def _feet_points(clip: Clip, feet: Sequence[Foot]) -> np.ndarray:
 
 def foot_points(clip: Clip, foot: Foot) -> np.ndarray:
     """(F, 2, 3) global positions (file axes and units) of the ankle and the toe point."""
-    return _feet_points(clip, (foot,))[:, 0]
+    return feet_points(clip, (foot,))[:, 0]
 
 
 def _horizontal_speed(points: np.ndarray, frame_time: float, up: str) -> np.ndarray:
@@ -177,7 +177,7 @@ def ground_levels(clip: Clip, feet: Sequence[Foot], up: str = "y") -> np.ndarray
     if clip.frame_count == 0 or not feet:
         raise PcaBlendError(f"clip {clip.name!r} has no frames or no feet to find the floor of")
     leg = _mean_leg(clip.skeleton, feet)
-    point_heights = heights(_feet_points(clip, feet), up)
+    point_heights = heights(feet_points(clip, feet), up)
     return _ground_levels(point_heights, _level_groups(clip.skeleton, feet, leg, up), leg)
 
 
@@ -198,7 +198,7 @@ def detect_contacts(clip: Clip, feet: Sequence[Foot] | None = None, up: str = "y
     leg = _mean_leg(clip.skeleton, feet)
     if clip.frame_count == 0:
         return np.zeros((0, len(feet)), dtype=bool)
-    points = _feet_points(clip, feet)  # (F, feet, 2 points, 3)
+    points = feet_points(clip, feet)  # (F, feet, 2 points, 3)
     point_heights = heights(points, up)
     ground = _ground_levels(point_heights, _level_groups(clip.skeleton, feet, leg, up), leg)
     low = point_heights - ground < CONTACT_HEIGHT * leg
@@ -239,6 +239,6 @@ def foot_skate(
     count = int(contacts.sum())
     if count == 0:
         return FootSkate(0.0, 0.0, 0)
-    speed = _horizontal_speed(_feet_points(clip, feet), clip.frame_time, up)  # (F, feet, 2 points)
+    speed = _horizontal_speed(feet_points(clip, feet), clip.frame_time, up)  # (F, feet, 2 points)
     units = float(speed[contacts].mean())
     return FootSkate(units / leg, units, count)
