@@ -74,6 +74,20 @@ class Poses:
         return int(self.angles.shape[0])
 
 
+def _triples_view(layout: Layout, rows: np.ndarray) -> np.ndarray | None:
+    """(F, J3, 3) a view of the (F, K) rows' triple columns (``rows[:, triple_columns]``
+    without the copy), where those columns are one run in joint order (as in most files);
+    None otherwise."""
+    columns = layout.triple_columns
+    if rows.ndim != 2 or columns.size == 0:
+        return None
+    start = int(columns[0, 0])
+    if not np.array_equal(columns, start + np.arange(columns.size).reshape(columns.shape)):
+        return None
+    view = rows[:, start:start + columns.size].reshape(rows.shape[0], *columns.shape)
+    return view if np.shares_memory(view, rows) else None
+
+
 def _order_groups(layout: Layout) -> list[tuple[str, list[int] | slice, np.ndarray]]:
     """Each rotation order of the layout's joints with three channels: the order, those joints
     (a slice where they are all of them, which indexes without a copy) and their columns."""
@@ -212,15 +226,24 @@ class TangentSpace:
         return cls(layout, so3.karcher_mean([p.rotations for p in poses]))
 
     def encode(self, poses: Poses) -> np.ndarray:
-        rows = np.array(poses.angles, dtype=float)
-        rows[:, self.layout.triple_columns] = so3.log_relative(self.means, poses.rotations)  # a block at a time
+        layout = self.layout
+        angles = np.asarray(poses.angles, dtype=float)
+        rows = np.empty(angles.shape)
+        rows[:, layout.single_columns] = angles[:, layout.single_columns]
+        triples = _triples_view(layout, rows)
+        if triples is not None:  # the logs written straight into the rows (no (F, J3, 3) copy)
+            so3.log_relative(self.means, poses.rotations, out=triples)  # a block at a time
+        else:
+            rows[:, layout.triple_columns] = so3.log_relative(self.means, poses.rotations)
         return rows
 
     def decode_rotations(self, rows: np.ndarray) -> np.ndarray:
         """(F, J3, 3, 3) the rotations R̄ exp(v) of `decode`, without its Euler channels (the
         figures need no more, and the channels cost more than the rotations)."""
         rows = np.asarray(rows, dtype=float)
-        return so3.exp_from(self.means, rows[:, self.layout.triple_columns])  # a block at a time
+        triples = _triples_view(self.layout, rows)
+        vectors = rows[:, self.layout.triple_columns] if triples is None else triples
+        return so3.exp_from(self.means, vectors)  # a block at a time
 
     def decode(self, rows: np.ndarray) -> Poses:
         """Rotations R̄ exp(v); each joint's Euler channels continuous along time."""

@@ -104,14 +104,17 @@ def log(rotations: np.ndarray) -> np.ndarray:
     return vectors
 
 
-def log_relative(reference: np.ndarray, rotations: np.ndarray) -> np.ndarray:
+def log_relative(reference: np.ndarray, rotations: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     """(..., 3) ``log(reference^T rotations)``: (..., 3, 3) rotations relative to a (3, 3) or
     (..., 3, 3) reference broadcast over their leading frames, a block at a time (the
-    relative rotations are never held whole)."""
+    relative rotations are never held whole); written into ``out`` (a view of the caller's
+    rows, say) when given."""
     inverse = np.swapaxes(np.asarray(reference, dtype=float), -1, -2)
     rotations = np.asarray(rotations, dtype=float)
     batch = rotations.shape[:-2]
-    vectors = np.empty(rotations.shape[:-1])
+    if out is not None and out.shape != rotations.shape[:-1]:
+        raise PcaBlendError(f"log_relative: out of shape {out.shape} does not fit rotations {rotations.shape}")
+    vectors = np.empty(rotations.shape[:-1]) if out is None else out
     tiled = _per_block(inverse, batch)
     if tiled is None:
         for part in leading_blocks(batch):
