@@ -193,6 +193,15 @@ def test_the_largest_channel_share_is_its_variance_over_the_trace():
     assert share == pytest.approx(9.0 / 14.0, abs=0.02)
 
 
+def test_the_largest_channel_share_of_two_clips_rows_is_that_of_them_joined_bit_for_bit():
+    rng = np.random.default_rng(4)
+    for width in (1, 2, 60):
+        a = rng.normal(size=(9000, width)) * rng.uniform(0.1, 3.0, width) + 5.0
+        b = rng.normal(size=(7001, width)) - 1.0
+        labels = [f"c{k}" for k in range(width)]
+        assert largest_channel_share((a, b), labels) == largest_channel_share(np.concatenate([a, b]), labels)
+
+
 def test_one_varying_channel_holds_all_and_none_varying_gives_none():
     rows = np.column_stack([np.full(10, 3.0), np.arange(10.0), np.zeros(10)])
     assert largest_channel_share(rows, ["x", "y", "z"]) == ("y", 1.0)

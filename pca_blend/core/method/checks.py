@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import PcaBlendError
+from ..rotations.blocks import blocks
 from ..rotations.so3 import geodesic_angle, karcher_mean, log_relative, vector_twist_angle
 
 # Pops (issue 7): a turn over 2 x the inputs' largest turn at that frame time, plus 5 degrees.
@@ -213,15 +214,39 @@ def hinge_excess(result: np.ndarray, a: np.ndarray, b: np.ndarray, joint_names: 
     return Hinges(bends)
 
 
-def largest_channel_share(fit_rows: np.ndarray, labels: list[str]) -> tuple[str | None, float]:
-    """The coordinate of (N, K) rows with the largest variance, and its share of the total
+def largest_channel_share(fit_rows, labels: list[str]) -> tuple[str | None, float]:
+    """The coordinate of (N, K) rows (or of a list of such arrays, as if concatenated: both
+    clips' rows need no joint copy) with the largest variance, and its share of the total
     variance (the trace of the covariance); (None, 0.0) when no coordinate varies."""
-    rows = np.asarray(fit_rows, dtype=float)
-    if rows.ndim != 2 or rows.shape[1] != len(labels):
-        raise PcaBlendError(f"rows of shape {rows.shape} do not match {len(labels)} channel labels")
-    variance = rows.var(axis=0) if rows.shape[0] else np.zeros(rows.shape[1])
+    parts = [np.asarray(part, dtype=float) for part in fit_rows] if isinstance(fit_rows, (list, tuple)) \
+        else [np.asarray(fit_rows, dtype=float)]
+    for rows in parts:
+        if rows.ndim != 2 or rows.shape[1] != len(labels):
+            raise PcaBlendError(f"rows of shape {rows.shape} do not match {len(labels)} channel labels")
+    count = sum(rows.shape[0] for rows in parts)
+    variance = _column_variance(parts, count) if count else np.zeros(len(labels))
     total = float(variance.sum())
     if total <= 0.0:
         return None, 0.0
     largest = int(np.argmax(variance))
     return labels[largest], float(variance[largest]) / total
+
+
+def _column_variance(parts: list[np.ndarray], count: int) -> np.ndarray:
+    """(K,) ``np.concatenate(parts).var(axis=0)`` without the joined copy or its deviations
+    held whole: numpy's two passes (the mean, then the mean squared deviation from it), each
+    a sum row after row as numpy adds the rows of one array, carried from block to block
+    (the same bits)."""
+    def total(blocks_of_rows) -> np.ndarray:
+        result = None
+        for rows in blocks_of_rows:
+            result = np.add.reduce(rows if result is None else np.concatenate([result[None], rows]), axis=0)
+        return result
+
+    width = parts[0].shape[1]
+    if width < 2 or not all(rows.flags.c_contiguous for rows in parts):
+        # numpy sums a contiguous column (one column, or Fortran order) pairwise: its own call
+        return np.concatenate(parts).var(axis=0)
+    pieces = [(rows, part) for rows in parts for part in blocks(rows.shape[0], width) if part.stop > part.start]
+    mean = total(rows[part] for rows, part in pieces) / count
+    return total((rows[part] - mean) ** 2 for rows, part in pieces) / count

@@ -94,7 +94,7 @@ def _rotation_figures(result: BlendResult) -> dict:
         "hinges": _hinges(final_poses, pair, inputs, axes),
         "raw_hinges": _hinges(raw_poses, pair, inputs, axes),
         "largest_channel": dict(zip(("label", "share"), largest_channel_share(
-            np.concatenate([pair.fit_a, pair.fit_b]), list(space.coordinate_labels())))),
+            (pair.fit_a, pair.fit_b), list(space.coordinate_labels())))),
     }
     return figures
 
