@@ -16,7 +16,8 @@ import numpy as np
 
 from ..errors import PcaBlendError
 from ..motion.clip import Clip
-from ..motion.kinematics import local_rotations
+from ..motion.kinematics import euler_channels, local_rotations
+from ..rotations.euler import euler_to_matrix
 from ..rotations.so3 import geodesic_angle
 from .contacts import detect_contacts, remove_flicker, true_runs
 from .feet import SIDES, Foot, find_feet, gait_pair
@@ -57,6 +58,11 @@ def _local_rotations(clip: Clip) -> np.ndarray:
     The root is left out: its rotation carries the heading, which a looped walk may change.
     """
     joints = [index for index, joint in enumerate(clip.skeleton.joints) if joint.parent >= 0 and joint.rotation_order]
+    usual = [euler_channels(clip, index) for index in joints]
+    if joints and all(u is not None and u[1] == usual[0][1] for u in usual):
+        # One order for all (the usual case): every joint's matrices in one call, written in
+        # place (the same values as joint by joint, without copying each into its column).
+        return euler_to_matrix(clip.motion[:, [u[0] for u in usual]], usual[0][1])
     rotations = np.empty((clip.frame_count, len(joints), 3, 3))
     for k, index in enumerate(joints):
         rotations[:, k] = local_rotations(clip, index)

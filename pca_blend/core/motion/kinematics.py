@@ -14,17 +14,27 @@ from ..rotations.euler import axis_rotation, euler_to_matrix
 from ..motion.clip import POSITION_CHANNELS, ROTATION_CHANNELS, Clip
 
 
+def euler_channels(clip: Clip, index: int) -> tuple[list[int], str] | None:
+    """A joint's three rotation columns and their order (file order, e.g. 'ZXY') where it
+    has the usual three (one about each axis), else None."""
+    joint = clip.skeleton.joints[index]
+    rotations = [(column, channel[0]) for column, channel in zip(clip.skeleton.channel_columns(index), joint.channels)
+                 if channel in ROTATION_CHANNELS]
+    order = "".join(axis for _, axis in rotations)
+    return ([column for column, _ in rotations], order) if sorted(order) == ["X", "Y", "Z"] else None
+
+
 def local_rotations(clip: Clip, index: int, motion: np.ndarray | None = None) -> np.ndarray:
     """(F, 3, 3) a joint's local rotation from its rotation channels, composed in file order
     (R = R_c0 @ R_c1 @ R_c2, column vectors); the identity for a joint without any.
     ``motion`` (F, C) replaces the clip's own channel values."""
     motion = clip.motion if motion is None else motion
     joint = clip.skeleton.joints[index]
+    usual = euler_channels(clip, index)
+    if usual is not None:  # the usual three: the product's entries written out at once
+        return euler_to_matrix(motion[:, usual[0]], usual[1])
     rotations = [(column, channel[0]) for column, channel in zip(clip.skeleton.channel_columns(index), joint.channels)
                  if channel in ROTATION_CHANNELS]
-    order = "".join(axis for _, axis in rotations)
-    if sorted(order) == ["X", "Y", "Z"]:  # the usual three: the product's entries written out at once
-        return euler_to_matrix(motion[:, [column for column, _ in rotations]], order)
     local = np.broadcast_to(np.eye(3), (motion.shape[0], 3, 3)).copy()
     for column, axis in rotations:
         local = local @ axis_rotation(motion[:, column], axis)
