@@ -294,9 +294,12 @@ def _repair_spikes(layout: Layout, poses: Poses) -> tuple[Poses, dict[str, list[
     """Poses with single-frame capture spikes replaced by their neighbours' midpoint, and the
     frames repaired per joint (`rotations.spikes`)."""
     found = find_spikes(poses.rotations)
-    rotations = repair_spikes(poses.rotations, found)[0] if found.any() else poses.rotations  # no copy for none
+    any_found = bool(found.any())
+    if not any_found and not layout.single_columns.size:
+        return poses, {}  # nothing to repair: no copies
+    rotations = repair_spikes(poses.rotations, found)[0] if any_found else poses.rotations  # no copy for none
     angles = poses.angles.copy()
-    if found.any():
+    if any_found:
         frames = np.flatnonzero(found.any(axis=1))  # never the first: a spike has two neighbours
         angles[frames] = nearest_angles(layout, rotations[frames], angles[frames - 1])
     by_joint = spikes_by_joint(found, list(layout.joints))
