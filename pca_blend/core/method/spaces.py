@@ -249,9 +249,16 @@ class TangentSpace:
         """Rotations R̄ exp(v); each joint's Euler channels continuous along time."""
         rows = np.asarray(rows, dtype=float)
         rotations = self.decode_rotations(rows)
-        angles = np.array(rows, dtype=float)
-        for order, joints, columns in _order_groups(self.layout):
-            angles[:, columns] = make_continuous(matrix_to_euler(rotations[:, joints], order), order)
+        layout = self.layout
+        angles = np.empty(rows.shape)
+        angles[:, layout.single_columns] = rows[:, layout.single_columns]
+        triples = _triples_view(layout, angles)
+        for order, joints, columns in _order_groups(layout):
+            euler = matrix_to_euler(rotations[:, joints], order)
+            if triples is not None and joints == slice(None):  # one order: written straight into the angles
+                make_continuous(euler, order, out=triples)
+            else:
+                angles[:, columns] = make_continuous(euler, order)
         return Poses(angles, rotations)
 
     def limit_basis(self, *rows: np.ndarray) -> BlockBasis:

@@ -34,8 +34,9 @@ class EulerRepair:
         return bool(self.frames)
 
 
-def make_continuous(angles: np.ndarray, order: str) -> np.ndarray:
-    """Euler triples (F, 3) or (F, J, 3), file order, made continuous along time (axis 0).
+def make_continuous(angles: np.ndarray, order: str, out: np.ndarray | None = None) -> np.ndarray:
+    """Euler triples (F, 3) or (F, J, 3), file order, made continuous along time (axis 0);
+    written into ``out`` (of their shape, e.g. a view of a clip's channels) when given.
 
     Each frame is taken as either its own triple (a0, a1, a2) or the equivalent
     (a0 + pi, pi - a1, a2 + pi) (same rotation), each channel on its 2*pi branch nearest the
@@ -51,11 +52,16 @@ def make_continuous(angles: np.ndarray, order: str) -> np.ndarray:
     check_order(order)
     if angles.ndim < 2 or angles.shape[-1] != 3:
         raise PcaBlendError(f"make_continuous needs angles of shape (F, 3) or (F, J, 3), got {angles.shape}")
+    if out is not None and out.shape != angles.shape:
+        raise PcaBlendError(f"make_continuous: out of shape {out.shape} does not fit angles {angles.shape}")
     if angles.shape[0] < 2:
-        return angles.copy()
+        if out is None:
+            return angles.copy()
+        out[...] = angles
+        return out
     # A block of frames at a time (rotations/blocks.py), carrying from one block to the next the
     # count of switches, the last frame's chosen triple and the whole turns unwrapped so far.
-    result = np.empty(angles.shape)
+    result = np.empty(angles.shape) if out is None else out
     result[0] = angles[0]
     switches = np.zeros(angles.shape[1:-1], dtype=np.int64)
     chosen_before = angles[0]
