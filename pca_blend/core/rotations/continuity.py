@@ -193,8 +193,12 @@ def stabilise_pair(
     a_rot = np.asarray(a_rot, dtype=float)
     b_rot = np.asarray(b_rot, dtype=float)
     _check_inputs(a_rot, b_rot, triples)
-    a_new = unwrap(a_rot)
-    b_new = align_branch(a_new, unwrap(b_rot))
+    in_triples = {column for _, _, columns in triples if len(columns) == 3 for column in columns}
+    if len(in_triples) == a_rot.shape[1]:  # every channel is in a triple of three, written below
+        a_new, b_new = np.empty(a_rot.shape), np.empty(b_rot.shape)
+    else:
+        a_new = unwrap(a_rot)
+        b_new = align_branch(a_new, unwrap(b_rot))
     labels: list[str] = []
     frames: dict[str, int] = {}
     for name, order, columns in triples:
