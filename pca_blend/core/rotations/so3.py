@@ -153,11 +153,17 @@ def exp_from(reference: np.ndarray, rotation_vectors: np.ndarray) -> np.ndarray:
             _exp_into(vectors[part], result[part])
             np.matmul(reference, result[part], out=result[part])
         return result
-    turns = np.empty(tiled.shape)
+    # As in `log_relative`: joint by joint, the reference times all of a block's turns side by
+    # side, (3, 3) @ (3, 3 b), one BLAS call a joint instead of one a rotation (the same bits);
+    # the turns are written in that layout by the exp itself.
+    joints = int(np.prod(batch[1:]))
+    references = tiled[0].reshape(joints, 3, 3)
     for part in leading_blocks(batch):
         count = part.stop - part.start
-        _exp_into(vectors[part], turns[:count])
-        np.matmul(tiled[:count], turns[:count], out=result[part])
+        turns = np.empty((joints, 3, 3, count))
+        _exp_into(vectors[part].reshape(count, joints, 3), turns.transpose(3, 0, 1, 2))
+        products = np.matmul(references, turns.reshape(joints, 3, 3 * count))
+        result[part] = products.reshape(joints, 3, 3, count).transpose(3, 0, 1, 2).reshape(result[part].shape)
     return result
 
 
