@@ -151,10 +151,21 @@ def sample_poses(layout: Layout, poses: Poses, positions: np.ndarray, *, cyclic:
                  euler: bool = True) -> Poses:
     """Poses at fractional frame positions: channels interpolated linearly (across the seam
     of a loop with `seam_row`), rotations by slerp where ``slerp`` (the tangent space) or as
-    the interpolated channels' rotations (the Euler space). Without ``euler`` the slerped
-    rotations' joints keep the interpolated channels rather than the Euler triples of the
-    rotations: for a tangent space's `encode`, which replaces them."""
+    the interpolated channels' rotations (the Euler space). Without ``euler`` (with ``slerp``)
+    only the lone channels are interpolated and the columns of the joints with three are NaN:
+    for a tangent space's `encode`, which replaces them with the slerped rotations' logs."""
     positions = np.asarray(positions, dtype=float)
+    if slerp and not euler:
+        singles = layout.single_columns
+        angles = np.full((positions.shape[0], poses.angles.shape[1]), np.nan)
+        if singles.size:  # each column interpolated on its own: the same values as all of them together
+            lone = poses.angles[:, singles]
+            if cyclic:
+                extended = np.vstack([lone, seam_row(layout, poses)[singles]])
+                angles[:, singles] = sample_frames(extended, np.mod(positions, poses.frame_count))
+            else:
+                angles[:, singles] = sample_frames(lone, positions)
+        return Poses(angles, so3.sample_rotations(poses.rotations, positions, cyclic=cyclic))
     if cyclic:
         count = poses.frame_count
         wrapped = np.mod(positions, count)
