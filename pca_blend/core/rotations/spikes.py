@@ -51,15 +51,22 @@ SPIKE_FLOOR_DEG = 10.0
 UNDONE_RATIO = 0.5
 
 
-def _flag(steps: np.ndarray, skips: np.ndarray) -> np.ndarray:
-    """(F, J) spikes from (F-1, J) per-frame turns and (F-2, J) turns over two frames, degrees."""
+def _large_turns(steps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(F-2, J) the smaller of the turns into and out of frames 1..F-2, and (J,) each joint's
+    threshold they must both exceed, from (F-1, J) per-frame turns (F >= 3), degrees."""
+    typical = np.percentile(steps, TYPICAL_PERCENTILE, axis=0)
+    threshold = np.maximum(SPIKE_FLOOR_DEG, SPIKE_FACTOR * typical)
+    return np.minimum(steps[:-1], steps[1:]), threshold
+
+
+def _flag(steps: np.ndarray, skips: np.ndarray, large: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+    """(F, J) spikes from (F-1, J) per-frame turns and (F-2, J) turns over two frames, degrees
+    (``large``, `_large_turns` of the steps, saves finding them again)."""
     frame_count = steps.shape[0] + 1
     spikes = np.zeros((frame_count,) + steps.shape[1:], dtype=bool)
     if frame_count < 3:
         return spikes
-    typical = np.percentile(steps, TYPICAL_PERCENTILE, axis=0)
-    threshold = np.maximum(SPIKE_FLOOR_DEG, SPIKE_FACTOR * typical)
-    smaller = np.minimum(steps[:-1], steps[1:])  # turns into and out of frames 1..F-2
+    smaller, threshold = _large_turns(steps) if large is None else large
     candidates = (smaller > threshold) & (skips < UNDONE_RATIO * smaller)
     spikes[1:-1] = candidates
     for column in np.flatnonzero(candidates.any(axis=0)):
@@ -92,8 +99,13 @@ def find_spikes(rotations: np.ndarray) -> np.ndarray:
     if rotations.shape[0] < 3:
         return np.zeros(rotations.shape[:2], dtype=bool)
     steps = np.degrees(geodesic_angle(rotations[:-1], rotations[1:]))
-    skips = np.degrees(geodesic_angle(rotations[:-2], rotations[2:]))
-    return _flag(steps, skips)
+    # The turn over two frames counts only where both turns exceed the threshold (a few
+    # frames): taken there alone, the rest left at infinity (never undone).
+    large = _large_turns(steps)
+    frames, joints = np.nonzero(large[0] > large[1])
+    skips = np.full(large[0].shape, np.inf)
+    skips[frames, joints] = np.degrees(geodesic_angle(rotations[frames, joints], rotations[frames + 2, joints]))
+    return _flag(steps, skips, large)
 
 
 def repair_spikes(rotations: np.ndarray, spikes: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
