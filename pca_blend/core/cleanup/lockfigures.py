@@ -18,9 +18,9 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import PcaBlendError
-from ..gait.contacts import Foot, foot_points, leg_length
+from ..gait.contacts import Foot, feet_points, leg_length
 from ..motion.clip import Clip
-from ..motion.kinematics import joint_transforms
+from ..motion.kinematics import joint_frames
 from ..rotations.so3 import geodesic_angle
 from ..gait.contacts import ground_levels
 from ..motion.axes import up_vector
@@ -35,26 +35,27 @@ ACCELERATION_ROUND_OFF = 64.0 * np.finfo(float).eps
 def root_vertical_acceleration(clip: Clip, root: int | None = None, up: str = "y") -> np.ndarray:
     """(F - 2,) |second difference| of the root joint's world height per s², file units."""
     root = top_joint(clip.skeleton) if root is None else root
-    height = joint_transforms(clip, [root])[0][:, root] @ up_vector(up)
+    height = joint_frames(clip, [root])[root][0] @ up_vector(up)
     return np.abs(np.diff(height, 2)) / clip.frame_time**2
 
 
 def acceleration_round_off(clip: Clip, root: int | None = None, up: str = "y") -> float:
     """What `root_vertical_acceleration` can read from rounding alone, file units per s²."""
     root = top_joint(clip.skeleton) if root is None else root
-    height = joint_transforms(clip, [root])[0][:, root] @ up_vector(up)
+    height = joint_frames(clip, [root])[root][0] @ up_vector(up)
     scale = float(np.abs(height).max(initial=0.0))
     return ACCELERATION_ROUND_OFF * scale / clip.frame_time**2
 
 
 def knee_angular_speed(clip: Clip, feet: tuple[Foot, ...]) -> np.ndarray:
     """(F - 1, feet) turn of each knee's local rotation from one frame to the next, °/s."""
-    orientations = joint_transforms(clip, [foot.knee for foot in feet])[1]
+    # The memo's joints one by one (`joint_frames`): no (F, J, 3, 3) array of every joint.
+    transforms = joint_frames(clip, [foot.knee for foot in feet])
     speeds = []
     for foot in feet:
         parent = clip.skeleton.joints[foot.knee].parent
-        local = orientations[:, foot.knee] if parent < 0 else (
-            np.swapaxes(orientations[:, parent], -1, -2) @ orientations[:, foot.knee])
+        knee = transforms[foot.knee][1]
+        local = knee if parent < 0 else np.swapaxes(transforms[parent][1], -1, -2) @ knee
         speeds.append(np.degrees(geodesic_angle(local[:-1], local[1:])) / clip.frame_time)
     return np.stack(speeds, axis=1) if speeds else np.zeros((max(clip.frame_count - 1, 0), 0))
 
@@ -63,8 +64,9 @@ def sink_below_floor(clip: Clip, feet: tuple[Foot, ...], floor: np.ndarray, up: 
     """(F, feet) how far the lower of each foot's ankle and toe points lies below its floor
     ((feet, 2): ankle, toe), file units; negative above it."""
     axis = up_vector(up)
-    columns = [np.maximum(floor[k, 0] - points[:, 0] @ axis, floor[k, 1] - points[:, 1] @ axis)
-               for k, points in enumerate(foot_points(clip, foot) for foot in feet)]
+    points = feet_points(clip, feet)  # (F, feet, 2, 3): one look-up in the FK memo for all the feet
+    columns = [np.maximum(floor[k, 0] - points[:, k, 0] @ axis, floor[k, 1] - points[:, k, 1] @ axis)
+               for k in range(len(feet))]
     return np.stack(columns, axis=1)
 
 
@@ -98,15 +100,18 @@ def lock_figures(base_clip: Clip, inputs: tuple[Clip, ...], raw_clip: Clip, lock
     root = locked.root if root is None else root
     leg = min(leg_length(base_clip.skeleton, foot) for foot in feet)
     result = locked.clip
-    acceleration = _percentile(root_vertical_acceleration(result, root, up))
+    # Each clip's figures one after the other, so that its joints are still in the FK memo
+    # (which keeps about two clips' legs at 100k frames) when the next figure asks for them;
+    # the raw clip last, whose feet `blend_figures` measures next.
     base_acceleration = _percentile(root_vertical_acceleration(base_clip, root, up))
     base_moves = base_acceleration > acceleration_round_off(base_clip, root, up)
-    knee_inputs = [_max(knee_angular_speed(clip, _same_legs(clip, base_clip, feet))) for clip in inputs]
-    knee_result = _max(knee_angular_speed(result, feet))
-    knee_raw = _max(knee_angular_speed(raw_clip, feet))
-    fastest_input = max(knee_inputs, default=0.0)
     floor = ground_levels(base_clip, feet, up)
+    knee_inputs = [_max(knee_angular_speed(clip, _same_legs(clip, base_clip, feet))) for clip in inputs]
+    fastest_input = max(knee_inputs, default=0.0)
+    acceleration = _percentile(root_vertical_acceleration(result, root, up))
+    knee_result = _max(knee_angular_speed(result, feet))
     sink = _max(sink_below_floor(result, feet, floor, up)) / leg
+    knee_raw = _max(knee_angular_speed(raw_clip, feet))
     raw_sink = _max(sink_below_floor(raw_clip, feet, floor, up)) / leg
     drop = locked.root_drop
     return {

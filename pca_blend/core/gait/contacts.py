@@ -54,7 +54,7 @@ class FootSkate:
     contact_frames: int  # foot-frames in contact (a frame where two feet stand counts twice)
 
 
-def _feet_points(clip: Clip, feet: Sequence[Foot], transforms=None) -> np.ndarray:
+def feet_points(clip: Clip, feet: Sequence[Foot], transforms=None) -> np.ndarray:
     """(F, len(feet), 2, 3) global ankle and toe points of each foot, one FK pass (or from
     ``transforms``, `joint_transforms` of the clip that hold them)."""
     joints = [j for foot in feet for j in (foot.ankle, foot.toe)]
@@ -80,7 +80,7 @@ def _feet_points(clip: Clip, feet: Sequence[Foot], transforms=None) -> np.ndarra
 def foot_points(clip: Clip, foot: Foot, transforms=None) -> np.ndarray:
     """(F, 2, 3) global positions (file axes and units) of the ankle and the toe point
     (``transforms``: the clip's `joint_transforms` of them, if made already)."""
-    return _feet_points(clip, (foot,), transforms)[:, 0]
+    return feet_points(clip, (foot,), transforms)[:, 0]
 
 
 def _horizontal_speed(points: np.ndarray, frame_time: float, up: str) -> np.ndarray:
@@ -184,7 +184,7 @@ def ground_levels(clip: Clip, feet: Sequence[Foot], up: str = "y") -> np.ndarray
     if clip.frame_count == 0 or not feet:
         raise PcaBlendError(f"clip {clip.name!r} has no frames or no feet to find the floor of")
     leg = _mean_leg(clip.skeleton, feet)
-    point_heights = heights(_feet_points(clip, feet), up)
+    point_heights = heights(feet_points(clip, feet), up)
     return _ground_levels(point_heights, _level_groups(clip.skeleton, feet, leg, up), leg)
 
 
@@ -205,7 +205,7 @@ def detect_contacts(clip: Clip, feet: Sequence[Foot] | None = None, up: str = "y
     leg = _mean_leg(clip.skeleton, feet)
     if clip.frame_count == 0:
         return np.zeros((0, len(feet)), dtype=bool)
-    points = _feet_points(clip, feet)  # (F, feet, 2 points, 3)
+    points = feet_points(clip, feet)  # (F, feet, 2 points, 3)
     point_heights = heights(points, up)
     ground = _ground_levels(point_heights, _level_groups(clip.skeleton, feet, leg, up), leg)
     low = point_heights - ground < CONTACT_HEIGHT * leg
@@ -246,6 +246,6 @@ def foot_skate(
     count = int(contacts.sum())
     if count == 0:
         return FootSkate(0.0, 0.0, 0)
-    speed = _horizontal_speed(_feet_points(clip, feet), clip.frame_time, up)  # (F, feet, 2 points)
+    speed = _horizontal_speed(feet_points(clip, feet), clip.frame_time, up)  # (F, feet, 2 points)
     units = float(speed[contacts].mean())
     return FootSkate(units / leg, units, count)
