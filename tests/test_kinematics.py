@@ -107,3 +107,23 @@ def test_positions_match_blenders_bvh_importer(empty_blender, samples):
             head = np.array(armature.matrix_world @ armature.pose.bones[joint.name].head)
             x, y, z = positions[frame, index]
             assert np.allclose(head, [x, -z, y], atol=1e-3), (frame, joint.name)  # float32 in Blender
+
+
+def test_joint_arrays_index_like_joint_transforms_without_making_them(samples):
+    from pca_blend.core.motion.kinematics import joint_arrays
+
+    clip = read_bvh(samples[0])
+    leg = [j for j, joint in enumerate(clip.skeleton.joints) if "Foot" in joint.name]
+    positions, orientations = joint_transforms(clip, leg)
+    views = joint_arrays(clip, leg)
+    frames = np.array([0, 3, 5, clip.frame_count - 1])
+    asked = {j for j in range(len(clip.skeleton.joints)) if not np.isnan(positions[0, j, 0])}
+    assert set(leg) < asked
+    for joint in asked:
+        for rows in (slice(None), frames):
+            assert np.array_equal(views[0][rows, joint], positions[rows, joint])
+            assert np.array_equal(views[1][rows, joint], orientations[rows, joint])
+    with pytest.raises(KeyError):  # a joint not asked for is no NaN array
+        views[0][:, next(j for j in range(len(clip.skeleton.joints)) if j not in asked)]
+    with pytest.raises(ValueError):  # the memo's arrays are read-only
+        views[0][:, leg[0]][0] = 0.0

@@ -38,7 +38,7 @@ from ..motion.axes import up_vector
 from ..motion.roots import top_joint
 from ..rotations.continuity import nearest_triples
 from ..motion.clip import POSITION_CHANNELS, Clip
-from ..motion.kinematics import joint_transforms
+from ..motion.kinematics import joint_arrays, joint_transforms
 from ..rotations import so3
 from .envelope import upper_envelope
 from .legik import SOFT_REACH, hinge_axis, solve_leg, transpose
@@ -397,7 +397,7 @@ def _keep_out_of_floor(clip: Clip, feet, leg_columns, contacts: np.ndarray, floo
     below its floor: on such frames the ankle's point is its own raised by what the foot sinks
     beyond the allowance, the hip and knee turn to reach it, and the foot keeps its global
     orientation. ``lift`` (F, feet) records the raise."""
-    positions, orientations = joint_transforms(clip, _leg_joints(feet))
+    positions, orientations = joint_arrays(clip, _leg_joints(feet))
     motion = clip.motion.copy()
     for k, foot in enumerate(feet):
         sink = _sink(positions[:, foot.ankle], foot_points(clip, foot, (positions, orientations))[:, 1], floor[k], up)
@@ -552,7 +552,7 @@ def lock_feet(
     floor = ground_levels(clip, feet, up) if floor is None else _checked_floor(floor, feet)
     allowed = max_sink * leg
 
-    positions, orientations = joint_transforms(clip, _leg_joints(feet) + [root])
+    positions, orientations = joint_arrays(clip, _leg_joints(feet) + [root])
     plans = [_plan(contacts[:, k], ease_frames) for k in range(len(feet))]
     base_clip = base.clip if isinstance(base, BaseFeet) else base
     if base_clip is not None and (base_clip.frame_count != frame_count

@@ -103,6 +103,27 @@ def joint_frames(clip: Clip, joints: Iterable[int | None] | None = None) -> dict
     return {index: known[index] for index in needed}
 
 
+class JointArrays:
+    """One part of `joint_frames` (0: positions, 1: orientations) indexed as `joint_transforms`'
+    (F, J, ...) arrays are, ``array[frames, joint]`` for one joint index, without making them:
+    read-only views of the memo (a joint not asked for is a KeyError, not NaN)."""
+
+    __slots__ = ("_frames", "_part")
+
+    def __init__(self, frames: dict[int, tuple[np.ndarray, np.ndarray]], part: int) -> None:
+        self._frames, self._part = frames, part
+
+    def __getitem__(self, key):
+        rows, joint = key
+        return self._frames[joint][self._part][rows]
+
+
+def joint_arrays(clip: Clip, joints: Iterable[int | None] | None = None) -> tuple[JointArrays, JointArrays]:
+    """`joint_transforms`' positions and orientations as `JointArrays` over `joint_frames`."""
+    frames = joint_frames(clip, joints)
+    return JointArrays(frames, 0), JointArrays(frames, 1)
+
+
 def _joint_transform(clip: Clip, index: int, parent: tuple[np.ndarray, np.ndarray] | None
                      ) -> tuple[np.ndarray, np.ndarray]:
     """(F, 3) global position and (F, 3, 3) orientation of one joint from its parent's
