@@ -38,7 +38,7 @@ from ..motion.axes import up_vector
 from ..motion.roots import top_joint
 from ..rotations.continuity import nearest_triples
 from ..motion.clip import POSITION_CHANNELS, Clip
-from ..motion.kinematics import joint_arrays, joint_transforms
+from ..motion.kinematics import joint_arrays
 from ..rotations import so3
 from .envelope import upper_envelope
 from .legik import SOFT_REACH, hinge_axis, solve_leg, transpose
@@ -96,9 +96,10 @@ class BaseFeet:
 def base_feet(base: Clip, feet) -> BaseFeet:
     """The base clip's `BaseFeet` for ``feet``."""
     feet = tuple(feet)
-    positions, orientations = joint_transforms(base, _leg_joints(feet))
+    positions, orientations = joint_arrays(base, _leg_joints(feet))
     ankles = [foot.ankle for foot in feet]
-    return BaseFeet(base, feet, positions[:, ankles], orientations[:, ankles])
+    return BaseFeet(base, feet, np.stack([positions[:, ankle] for ankle in ankles], axis=1),
+                    np.stack([orientations[:, ankle] for ankle in ankles], axis=1))
 
 
 def default_ease_frames(frame_time: float) -> int:
