@@ -401,7 +401,7 @@ def _keep_out_of_floor(clip: Clip, feet, leg_columns, contacts: np.ndarray, floo
     positions, orientations = joint_arrays(clip, _leg_joints(feet))
     motion = clip.motion.copy()
     for k, foot in enumerate(feet):
-        sink = _sink(positions[:, foot.ankle], foot_points(clip, foot, (positions, orientations))[:, 1], floor[k], up)
+        sink = _sink(positions[:, foot.ankle], foot_points(clip, foot)[:, 1], floor[k], up)
         raise_by = np.where(contacts[:, k], 0.0, np.maximum(sink - allowed, 0.0))
         frames = np.flatnonzero(raise_by > 0.0)
         if not frames.size:
@@ -448,7 +448,7 @@ def _planted_poses(clip: Clip, positions, orientations, feet, plans, floor: np.n
         run = np.concatenate([np.arange(start, stop) for start, stop in plan.runs])
         middle = np.repeat(plan.middles, lengths)
         ankle, orientation = positions[:, foot.ankle], orientations[:, foot.ankle]
-        toe = foot_points(clip, foot, (positions, orientations))[:, 1]
+        toe = foot_points(clip, foot)[:, 1]
         planted, turned = ankle[middle], orientation[middle]
         if base is not None:
             base_turns = base.turns[:, k]

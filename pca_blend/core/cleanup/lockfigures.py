@@ -32,18 +32,20 @@ ACCELERATION_PERCENTILE = 95.0
 ACCELERATION_ROUND_OFF = 64.0 * np.finfo(float).eps
 
 
+def _root_height(clip: Clip, root: int | None, up: str) -> np.ndarray:
+    """(F,) the root joint's (the top joint's for None) world height, file units."""
+    root = top_joint(clip.skeleton) if root is None else root
+    return joint_frames(clip, [root])[root][0] @ up_vector(up)
+
+
 def root_vertical_acceleration(clip: Clip, root: int | None = None, up: str = "y") -> np.ndarray:
     """(F - 2,) |second difference| of the root joint's world height per s², file units."""
-    root = top_joint(clip.skeleton) if root is None else root
-    height = joint_frames(clip, [root])[root][0] @ up_vector(up)
-    return np.abs(np.diff(height, 2)) / clip.frame_time**2
+    return np.abs(np.diff(_root_height(clip, root, up), 2)) / clip.frame_time**2
 
 
 def acceleration_round_off(clip: Clip, root: int | None = None, up: str = "y") -> float:
     """What `root_vertical_acceleration` can read from rounding alone, file units per s²."""
-    root = top_joint(clip.skeleton) if root is None else root
-    height = joint_frames(clip, [root])[root][0] @ up_vector(up)
-    scale = float(np.abs(height).max(initial=0.0))
+    scale = float(np.abs(_root_height(clip, root, up)).max(initial=0.0))
     return ACCELERATION_ROUND_OFF * scale / clip.frame_time**2
 
 

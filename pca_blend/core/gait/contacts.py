@@ -54,15 +54,9 @@ class FootSkate:
     contact_frames: int  # foot-frames in contact (a frame where two feet stand counts twice)
 
 
-def feet_points(clip: Clip, feet: Sequence[Foot], transforms=None) -> np.ndarray:
-    """(F, len(feet), 2, 3) global ankle and toe points of each foot, one FK pass (or from
-    ``transforms``, `joint_transforms` of the clip that hold them)."""
-    joints = [j for foot in feet for j in (foot.ankle, foot.toe)]
-    if transforms is None:
-        frames = joint_frames(clip, joints)
-    else:
-        positions, orientations = transforms
-        frames = {j: (positions[:, j], orientations[:, j]) for j in joints if j is not None}
+def feet_points(clip: Clip, feet: Sequence[Foot]) -> np.ndarray:
+    """(F, len(feet), 2, 3) global ankle and toe points of each foot, one look-up in the FK memo."""
+    frames = joint_frames(clip, [j for foot in feet for j in (foot.ankle, foot.toe)])
     result = np.empty((clip.frame_count, len(feet), 2, 3))
     for k, foot in enumerate(feet):
         result[:, k, 0] = frames[foot.ankle][0]
@@ -77,10 +71,9 @@ def feet_points(clip: Clip, feet: Sequence[Foot], transforms=None) -> np.ndarray
     return result
 
 
-def foot_points(clip: Clip, foot: Foot, transforms=None) -> np.ndarray:
-    """(F, 2, 3) global positions (file axes and units) of the ankle and the toe point
-    (``transforms``: the clip's `joint_transforms` of them, if made already)."""
-    return feet_points(clip, (foot,), transforms)[:, 0]
+def foot_points(clip: Clip, foot: Foot) -> np.ndarray:
+    """(F, 2, 3) global positions (file axes and units) of the ankle and the toe point."""
+    return feet_points(clip, (foot,))[:, 0]
 
 
 def _horizontal_speed(points: np.ndarray, frame_time: float, up: str) -> np.ndarray:
