@@ -192,4 +192,5 @@ def test_the_bone_space_rotations_are_the_rest_inverse_times_r_times_the_rest():
     rotations = exp(rng.uniform(-3.0, 3.0, (40, 7, 3)))
     rests = exp(rng.uniform(-3.0, 3.0, (7, 3)))
     expected = np.swapaxes(rests, -1, -2) @ rotations @ rests
-    assert np.abs(_in_bone_space(rotations, rests) - expected).max() < 1e-15
+    per_joint = [rotations[:, g] for g in range(7)]  # strided views, as a clip's carried rotations are
+    assert np.abs(_in_bone_space(per_joint, rests) - expected).max() < 1e-15

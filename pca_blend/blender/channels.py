@@ -193,17 +193,31 @@ def read_clip(obj: bpy.types.Object, name: str | None = None) -> Clip:
 CurveValues = tuple[str, int, str, np.ndarray]
 
 
-def _in_bone_space(rotations: np.ndarray, rests: np.ndarray) -> np.ndarray:
-    """(F, G, 3, 3) M0⁻¹ · R · M0 of each joint g's rotations R and its rest M0 (G, 3, 3).
+def _in_bone_space(rotations: list[np.ndarray], rests: np.ndarray) -> np.ndarray:
+    """(F, G, 3, 3) M0⁻¹ · R · M0 of each joint g's rotations R (F, 3, 3) and its rest M0 (G, 3, 3).
 
     As a linear map of R's nine entries (row-major: vec(M0ᵀ R M0) = vec(R) (M0 ⊗ M0)), one
     (F, 9) @ (9, 9) product per joint instead of 2·F·G products of 3 x 3 matrices.
     """
-    frames, count = rotations.shape[:2]
-    result = np.empty_like(rotations)
+    frames, count = rotations[0].shape[0], len(rotations)
+    result = np.empty((frames, count, 3, 3))
     for g in range(count):
-        result[:, g] = (rotations[:, g].reshape(frames, 9) @ np.kron(rests[g], rests[g])).reshape(frames, 3, 3)
+        result[:, g] = (rotations[g].reshape(frames, 9) @ np.kron(rests[g], rests[g])).reshape(frames, 3, 3)
     return result
+
+
+def _file_rotations(clip: Clip, joints: list[int], order: str) -> list[np.ndarray]:
+    """The local rotations (F, 3, 3) of `joints` (of one rotation order) in the file's
+    convention: those the clip carries (`Clip.known_rotations`, e.g. a blend's decoded
+    rotations), the others from their Euler channels."""
+    rotations = [clip.known_rotations(index) for index in joints]
+    missing = [position for position, matrices in enumerate(rotations) if matrices is None]
+    if missing:
+        columns = np.array([clip.skeleton.joint_rotation_columns(joints[p]) for p in missing])  # (G, 3)
+        computed = euler_to_matrix(clip.motion[:, columns], order)  # (F, G, 3, 3)
+        for place, position in enumerate(missing):
+            rotations[position] = computed[:, place]
+    return rotations
 
 
 def _joint_curves(obj: bpy.types.Object, clip: Clip, joints: Iterable[int], *,
@@ -226,8 +240,7 @@ def _joint_curves(obj: bpy.types.Object, clip: Clip, joints: Iterable[int], *,
 
     rotation_curves: dict[int, list[CurveValues]] = {}
     for (order, mode), indices in groups.items():
-        columns = np.array([skeleton.joint_rotation_columns(i) for i in indices])  # (G, 3)
-        file_rotations = euler_to_matrix(clip.motion[:, columns], order)  # (F, G, 3, 3)
+        file_rotations = _file_rotations(clip, indices, order)
         group_rests = np.array([rest_of[i] for i in indices])
         values = bone_values(mode, _in_bone_space(file_rotations, group_rests), start_near_zero=start_near_zero)
         prop = rotation_property(mode)[0]

@@ -37,7 +37,7 @@ from ..gait.contacts import Foot, true_runs, find_feet, foot_points, ground_leve
 from ..motion.axes import up_vector
 from ..motion.roots import top_joint
 from ..rotations.continuity import nearest_triples
-from ..motion.clip import POSITION_CHANNELS, Clip
+from ..motion.clip import POSITION_CHANNELS, Clip, JointRotations
 from ..motion.kinematics import joint_arrays
 from ..rotations import so3
 from .envelope import upper_envelope
@@ -381,6 +381,21 @@ def _write_leg(motion: np.ndarray, columns, frames: np.ndarray, locals_) -> None
         motion[block] = nearest_triples(local, order, motion[block])
 
 
+def _carried_leg(carried: JointRotations | None, joints, frames: np.ndarray, locals_) -> JointRotations | None:
+    """The rotations a clip carries (`Clip.joint_rotations`) with a leg's new local rotations
+    (hip, knee, ankle) on ``frames``, as `_write_leg` writes their channels; a joint the clip
+    carries none of is left to its channels."""
+    if carried is None:
+        return None
+    changed = {}
+    for joint, local in zip(joints, locals_):
+        known = carried.get(joint)
+        if known is not None:
+            changed[joint] = known.copy()
+            changed[joint][frames] = local
+    return carried.updated(changed)
+
+
 def turned_joints(feet) -> list[int]:
     """The joints whose rotation channels the lock writes: each leg's hip, knee and ankle."""
     return [joint for foot in feet for joint in (foot.hip, foot.knee, foot.ankle)]
@@ -393,13 +408,15 @@ def _leg_joints(feet) -> list[int | None]:
 
 
 def _keep_out_of_floor(clip: Clip, feet, leg_columns, contacts: np.ndarray, floor: np.ndarray, allowed: float,
-                       up: np.ndarray, lift: np.ndarray) -> np.ndarray:
+                       up: np.ndarray, lift: np.ndarray) -> Clip:
     """Motion of ``clip`` with every foot off its contact runs raised to at most ``allowed``
     below its floor: on such frames the ankle's point is its own raised by what the foot sinks
     beyond the allowance, the hip and knee turn to reach it, and the foot keeps its global
-    orientation. ``lift`` (F, feet) records the raise."""
+    orientation. ``lift`` (F, feet) records the raise. Returns the raised clip (carrying its
+    rotations where ``clip`` does)."""
     positions, orientations = joint_arrays(clip, _leg_joints(feet))
     motion = clip.motion.copy()
+    carried = clip.joint_rotations
     for k, foot in enumerate(feet):
         sink = _sink(positions[:, foot.ankle], foot_points(clip, foot)[:, 1], floor[k], up)
         raise_by = np.where(contacts[:, k], 0.0, np.maximum(sink - allowed, 0.0))
@@ -420,7 +437,8 @@ def _keep_out_of_floor(clip: Clip, feet, leg_columns, contacts: np.ndarray, floo
         knee_local = transpose(knee_parent) @ transpose(q_hip) @ q_knee @ q_hip @ knee_global
         ankle_local = transpose(q_knee @ q_hip @ ankle_parent) @ orientations[frames, foot.ankle]
         _write_leg(motion, leg_columns[k], frames, (hip_local, knee_local, ankle_local))
-    return motion
+        carried = _carried_leg(carried, (foot.hip, foot.knee, foot.ankle), frames, (hip_local, knee_local, ankle_local))
+    return clip.with_motion(motion, joint_rotations=carried)
 
 
 def _planted_poses(clip: Clip, positions, orientations, feet, plans, floor: np.ndarray, allowed: float,
@@ -577,16 +595,19 @@ def lock_feet(
     lowering = -drop[:, None] * up_axis
     ease = np.zeros(shape, dtype=bool)
     unreached = np.zeros(shape, dtype=bool)
+    carried = clip.joint_rotations
     for k, (foot, plan) in enumerate(zip(feet, plans)):
         frames, locals_, out_of_reach = _lock_leg(clip, positions, orientations, foot, plan, contacts[:, k],
                                                targets[:, k], goals[:, k] if hold_orientation else None, lowering)
         ease[frames[~contacts[frames, k]], k] = True
         unreached[out_of_reach, k] = True
         _write_leg(motion, leg_columns[k], frames, locals_)
-    motion = _keep_out_of_floor(clip.with_motion(motion), feet, leg_columns, contacts, floor, allowed, up_axis, lift)
+        carried = _carried_leg(carried, (foot.hip, foot.knee, foot.ankle), frames, locals_)
+    locked = clip.with_motion(motion, joint_rotations=carried)
+    locked = _keep_out_of_floor(locked, feet, leg_columns, contacts, floor, allowed, up_axis, lift)
 
     return FootLock(
-        clip=clip.with_motion(motion),
+        clip=locked,
         ease=ease,
         root_drop=drop,
         need=need,

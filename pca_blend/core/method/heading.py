@@ -28,8 +28,10 @@ def _root(clip: Clip, root: str | None) -> tuple[int, list[int], str]:
 
 
 def _global(clip: Clip, index: int, columns: list[int], order: str, motion: np.ndarray | None = None):
+    known = clip.known_rotations(index) if motion is None else None
     motion = clip.motion if motion is None else motion
-    return parent_orientations(clip, index, motion), euler_to_matrix(motion[:, columns], order)
+    local = euler_to_matrix(motion[:, columns], order) if known is None else known
+    return parent_orientations(clip, index, motion), local
 
 
 def _continuous_euler(rotations: np.ndarray, order: str, reference: np.ndarray | None = None) -> np.ndarray:
@@ -86,6 +88,8 @@ def apply_heading(clip: Clip, headings: np.ndarray, root: str | None = None, up:
         return clip
     parent, local = _global(clip, index, columns, order)
     turn = np.swapaxes(parent, -1, -2) @ heading_matrices(headings, up) @ parent
+    turned = turn @ local
     motion = clip.motion.copy()
-    motion[:, columns] = _continuous_euler(turn @ local, order, reference)
-    return clip.with_motion(motion)
+    motion[:, columns] = _continuous_euler(turned, order, reference)
+    carried = None if clip.joint_rotations is None else clip.joint_rotations.updated({index: turned})
+    return clip.with_motion(motion, joint_rotations=carried)

@@ -19,7 +19,7 @@ import numpy as np
 from ..align.dtw import rotation_features
 from ..align.modes import ALIGN_MODES, DTW_BAND_SECONDS, Pairing, Timeline, align as align_frames
 from ..errors import PcaBlendError
-from ..motion.clip import MAX_VALUE, Clip, check_frame_time, check_skeleton_bounds
+from ..motion.clip import MAX_VALUE, Clip, JointRotations, check_frame_time, check_skeleton_bounds
 from ..gait.contacts import detect_contacts
 from ..gait.cycles import find_cycles
 from ..gait.feet import Foot, find_feet, gait_pair
@@ -407,7 +407,12 @@ def result_clip(pair: PreparedPair, rows: np.ndarray, name: str, template: Clip 
         angles[:, layout.single_columns] = align_branch(own[:, layout.single_columns], angles[:, layout.single_columns])
     motion = (base_clip if template is None else template).motion.copy()
     motion[:, motion_columns] = angles
-    clip = base_clip.with_motion(motion, name=name, source="")
+    # The decoded rotations go along with the clip (`Clip.joint_rotations`): forward
+    # kinematics and the bake need not turn these channels back into matrices.
+    decoded = {base_clip.skeleton.joint_index(joint): poses.rotations[:, t] for t, joint in enumerate(layout.joints)}
+    kept = None if template is None or part is None else template.joint_rotations
+    carried = JointRotations(decoded) if kept is None else kept.updated(decoded)
+    clip = base_clip.with_motion(motion, name=name, source="", joint_rotations=carried)
     if pair.facing is not None and part is None:
         facing = pair.facing
         # The base's own root values as reference, so the result stays on the file's Euler branch.
@@ -432,7 +437,7 @@ def _within_value_limit(clip: Clip, columns: np.ndarray | None = None) -> Clip:
     centre = 0.5 * (angles[:, over].max(axis=0) + angles[:, over].min(axis=0))
     motion = clip.motion.copy()
     motion[:, columns[over]] -= 2 * np.pi * np.round(centre / (2 * np.pi))
-    return clip.with_motion(motion)
+    return clip.with_motion(motion, joint_rotations=clip.joint_rotations)  # whole turns: the same rotations
 
 
 def analysed_poses(pair: PreparedPair, clip: Clip) -> Poses:
@@ -453,5 +458,17 @@ def result_rows(pair: PreparedPair, clip: Clip, columns=None) -> np.ndarray:
         rows = pair.space.encode(analysed_poses(pair, clip))
         return rows if columns is None else rows[:, columns]
     angles = unwrap(clip.motion[:, pair.base_columns[part.columns]])
-    rows = part.space.encode(poses_from_angles(part.space.layout, angles))
+    rows = part.space.encode(_part_poses(clip, part, angles))
     return rows[:, np.searchsorted(part.columns, columns)]
+
+
+def _part_poses(clip: Clip, part: _Part, angles: np.ndarray) -> Poses:
+    """The part's poses of ``clip`` (its channels ``angles``): for a tangent space's encode the
+    rotations the clip carries for the part's joints (`Clip.joint_rotations`) where it
+    carries them all, else those of the channels."""
+    layout = part.space.layout
+    if isinstance(part.space, TangentSpace) and layout.joints:
+        known = [clip.known_rotations(clip.skeleton.joint_index(joint)) for joint in layout.joints]
+        if all(matrices is not None for matrices in known):
+            return Poses(angles, np.stack(known, axis=1))
+    return poses_from_angles(layout, angles)

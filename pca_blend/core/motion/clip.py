@@ -161,6 +161,27 @@ class Skeleton:
         return depths
 
 
+class JointRotations(dict):
+    """Joint index -> (F, 3, 3) local rotations carried by a clip (see `Clip.joint_rotations`),
+    each read-only and equal to its joint's Euler channels' rotations to rounding. A dict
+    of its own kind, so that the forward kinematics' memo can hold a weak reference to it."""
+
+    def __init__(self, rotations=()) -> None:
+        super().__init__()
+        for index, matrices in dict(rotations).items():
+            matrices = np.asarray(matrices, dtype=float)
+            if matrices.flags.writeable:
+                matrices = matrices.view()
+                matrices.setflags(write=False)
+            self[int(index)] = matrices
+
+    def updated(self, rotations) -> JointRotations:
+        """A copy with ``rotations`` (joint index -> (F, 3, 3)) added or replaced."""
+        joined = JointRotations(self)
+        joined.update(JointRotations(rotations))
+        return joined
+
+
 @dataclass(frozen=True)
 class Clip:
     """A motion: per frame one row of channel values.
@@ -174,6 +195,10 @@ class Clip:
     frame_time: float  # seconds per frame
     motion: np.ndarray  # (frame_count, channel_count), float64
     source: str = field(default="", compare=False)  # file the clip came from, for messages
+    # Joint index -> (frame_count, 3, 3) the local rotations its Euler channels stand for, where
+    # the clip was made from rotations (a decode, the foot lock): forward kinematics and the
+    # bake take them instead of turning the channels back into matrices (`known_rotations`).
+    joint_rotations: JointRotations | None = field(default=None, compare=False, repr=False)
 
     @property
     def frame_count(self) -> int:
@@ -189,8 +214,17 @@ class Clip:
         return self.motion[:, self.skeleton.rotation_columns()]
 
     def with_motion(self, motion: np.ndarray, **changes) -> Clip:
-        """A copy of this clip with other channel values (and optionally other fields)."""
-        return replace(self, motion=np.asarray(motion, dtype=float), **changes)
+        """A copy of this clip with other channel values (and optionally other fields). The
+        rotations it carries (`joint_rotations`) go along only with this very motion array
+        (a renamed copy), unless given."""
+        motion = np.asarray(motion, dtype=float)
+        if "joint_rotations" not in changes and motion is not self.motion:
+            changes["joint_rotations"] = None
+        return replace(self, motion=motion, **changes)
+
+    def known_rotations(self, index: int) -> np.ndarray | None:
+        """(F, 3, 3) the carried local rotations of joint ``index`` (read-only), or None."""
+        return None if self.joint_rotations is None else self.joint_rotations.get(index)
 
     def with_rotations(self, rotations: np.ndarray) -> Clip:
         """A copy with the rotation channels replaced, position channels kept."""

@@ -27,7 +27,12 @@ def euler_channels(clip: Clip, index: int) -> tuple[list[int], str] | None:
 def local_rotations(clip: Clip, index: int, motion: np.ndarray | None = None) -> np.ndarray:
     """(F, 3, 3) a joint's local rotation from its rotation channels, composed in file order
     (R = R_c0 @ R_c1 @ R_c2, column vectors); the identity for a joint without any.
-    ``motion`` (F, C) replaces the clip's own channel values."""
+    ``motion`` (F, C) replaces the clip's own channel values; without it, rotations the clip
+    carries for the joint (`Clip.known_rotations`, read-only) are returned as they are."""
+    if motion is None:
+        known = clip.known_rotations(index)
+        if known is not None:
+            return known
     motion = clip.motion if motion is None else motion
     joint = clip.skeleton.joints[index]
     usual = euler_channels(clip, index)
@@ -134,11 +139,14 @@ def _joint_transform(clip: Clip, index: int, parent: tuple[np.ndarray, np.ndarra
         if channel in POSITION_CHANNELS:
             translation[:, POSITION_CHANNELS.index(channel)] = clip.motion[:, column]
     local = local_rotations(clip, index)
+    carried = not local.flags.writeable  # the clip's own (`Clip.known_rotations`): not written over
     if parent is not None:
         parent_position, parent_orientation = parent
+        orientation = np.empty(local.shape) if carried else local
         for part in blocks(clip.frame_count):
             translation[part] = parent_position[part] + (parent_orientation[part] @ translation[part, :, None])[:, :, 0]
-            local[part] = parent_orientation[part] @ local[part]
+            orientation[part] = parent_orientation[part] @ local[part]
+        local = orientation
     translation.setflags(write=False)
     local.setflags(write=False)
     return translation, local
@@ -151,33 +159,43 @@ class _Memo:
 
     def __init__(self, limit: int) -> None:
         self.limit = limit
-        self.entries: OrderedDict[tuple[int, int], tuple] = OrderedDict()  # key -> (motion ref, skeleton, crc, joints, bytes)
+        self.entries: OrderedDict[tuple[int, int, int], list] = OrderedDict()  # key -> [motion ref, skeleton, crc, joints, bytes, carried rotations ref]
+
+    @staticmethod
+    def _key(clip: Clip) -> tuple[int, int, int]:
+        # The rotations a clip carries count too: a copy of its motion without them is
+        # computed from the channels (the same to rounding, not bit for bit).
+        return id(clip.motion), id(clip.skeleton), id(clip.joint_rotations)
 
     def joints_of(self, clip: Clip) -> dict[int, tuple[np.ndarray, np.ndarray]]:
         motion = np.ascontiguousarray(clip.motion)
-        key = (id(clip.motion), id(clip.skeleton))
+        key = self._key(clip)
         checksum = zlib.crc32(motion.view(np.uint8).reshape(-1)) if motion.size else 0
         entry = self.entries.get(key)
-        if entry is not None and entry[0]() is clip.motion and entry[1] is clip.skeleton and entry[2] == checksum:
+        if (entry is not None and entry[0]() is clip.motion and entry[1] is clip.skeleton and entry[2] == checksum
+                and entry[5]() is clip.joint_rotations):
             self.entries.move_to_end(key)
             return entry[3]
         try:
             reference = weakref.ref(clip.motion)
         except TypeError:  # not an array that takes weak references: not kept
             return {}
+        carried = clip.joint_rotations
+        carried_reference = (lambda: None) if carried is None else weakref.ref(carried)
         joints: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-        self.entries[key] = [reference, clip.skeleton, checksum, joints, 0]
+        self.entries[key] = [reference, clip.skeleton, checksum, joints, 0, carried_reference]
         return joints
 
     def added(self, clip: Clip, transform: tuple[np.ndarray, np.ndarray]) -> None:
-        entry = self.entries.get((id(clip.motion), id(clip.skeleton)))
+        key = self._key(clip)
+        entry = self.entries.get(key)
         if entry is None:
             return
         entry[4] += sum(array.nbytes for array in transform)
         while len(self.entries) > 1 and sum(e[4] for e in self.entries.values()) > self.limit:
             self.entries.popitem(last=False)
         if entry[4] > self.limit:  # one clip larger than the whole memo: not kept
-            self.entries.pop((id(clip.motion), id(clip.skeleton)), None)
+            self.entries.pop(key, None)
 
 
 MEMO_BYTES = 192 << 20
