@@ -304,7 +304,7 @@ def run(args, progress=None) -> dict:
 
     stage("clean-up", 0.52)
     result = finish_blend(pair, analysis, recipe, n, CleanupSettings(
-        foot_lock=args.foot_lock, smooth_hz=args.smooth, clamp_deg=args.clamp))
+        foot_lock=args.foot_lock, smooth_hz=args.smooth, clamp_deg=args.clamp), carry_rotations=True)
     pipeline.check_bakeable(result.clip)
     for note in result.notes:
         sys.stderr.write(f"pca_blend: warning: {note}\n")

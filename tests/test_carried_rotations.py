@@ -93,8 +93,10 @@ SETTINGS = {
 @pytest.mark.parametrize("setting", list(SETTINGS))
 def test_every_rotation_a_blend_carries_is_its_channels_rotation(setting):
     for label, a, b in _clips():
-        result = blend_clips(a, b, SETTINGS[setting])
-        for clip in (result.clip, result.raw_clip):
+        result = blend_clips(a, b, SETTINGS[setting], carry_rotations=True)
+        if result.raw_clip is not result.clip:  # only the result's are kept (memory)
+            assert result.raw_clip.joint_rotations is None
+        for clip in (result.clip,):
             carried = clip.joint_rotations
             triples = [i for i, joint in enumerate(clip.skeleton.joints) if len(joint.rotation_order) == 3]
             assert carried is not None and set(carried) == set(triples), (label, setting)
@@ -108,7 +110,7 @@ def test_a_bake_from_carried_rotations_keys_what_a_bake_from_the_channels_keys(e
     from pca_blend.blender import pipeline
 
     a, b = (read_bvh(path) for path in sample_files())
-    result = blend_clips(turned(a, 90.0), turned(b, 90.0), BlendSettings(recipe="eq13")).clip
+    result = blend_clips(turned(a, 90.0), turned(b, 90.0), BlendSettings(recipe="eq13"), carry_rotations=True).clip
     assert result.joint_rotations is not None
     channels_only = result.with_motion(result.motion.copy())
     assert channels_only.joint_rotations is None
@@ -118,3 +120,12 @@ def test_a_bake_from_carried_rotations_keys_what_a_bake_from_the_channels_keys(e
     assert carried_keys.keys() == channel_keys.keys()
     worst = max(float(np.abs(carried_keys[k] - channel_keys[k]).max()) for k in carried_keys)
     assert worst < 1e-5  # float32 keys: the same rotations to rounding (in radians and file units)
+
+
+def test_a_blend_lets_go_of_the_rotations_unless_asked_to_keep_them():
+    a, b = (read_bvh(path) for path in sample_files())
+    result = blend_clips(a, b, BlendSettings())
+    assert result.clip.joint_rotations is None and result.raw_clip.joint_rotations is None
+    assert result.cleanup.foot_lock.clip.joint_rotations is None
+    kept = blend_clips(a, b, BlendSettings(), carry_rotations=True)
+    np.testing.assert_array_equal(kept.clip.motion, result.clip.motion)  # the same blend either way

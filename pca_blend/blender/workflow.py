@@ -158,7 +158,7 @@ def blend_steps(settings, scene=None, *, keep_raw: bool = True
     n = choose_n_components(analysis, chosen.n_components, chosen.sigma)
     yield 0.6, "blend and clean up"
     result = finish_blend(analysed.pair, analysis, parse_recipe(chosen.recipe), n, chosen.cleanup,
-                          constants=constants, keep_raw=keep_raw)
+                          constants=constants, keep_raw=keep_raw, carry_rotations=True)
     return result, analysed.source_notes
 
 

@@ -6,7 +6,7 @@ touches Blender.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -117,9 +117,10 @@ def result_name(clip_a: Clip, clip_b: Clip, recipe: Recipe, n_components: int) -
 
 
 def blend_clips(clip_a: Clip, clip_b: Clip, settings: BlendSettings = BlendSettings(), *,
-                still: tuple[tuple[str, ...], tuple[str, ...]] = ((), ())) -> BlendResult:
+                still: tuple[tuple[str, ...], tuple[str, ...]] = ((), ()), carry_rotations: bool = False) -> BlendResult:
     """The whole method of METHOD.md on two clips, then the clean-up the settings ask for;
-    `still` names the joints A's and B's sources leave unanimated (see `prepare_pair`)."""
+    `still` names the joints A's and B's sources leave unanimated (see `prepare_pair`);
+    `carry_rotations` as `finish_blend` has it."""
     recipe = parse_recipe(settings.recipe)
     pair = prepare_pair(clip_a, clip_b, base=settings.base, frame_count=settings.frame_count,
                         align=settings.align, align_facing=settings.align_facing, space=settings.space,
@@ -127,7 +128,7 @@ def blend_clips(clip_a: Clip, clip_b: Clip, settings: BlendSettings = BlendSetti
                         dtw_band=settings.dtw_band)
     analysis = analyze_pair(pair)
     n = choose_n_components(analysis, settings.n_components, settings.sigma)
-    return finish_blend(pair, analysis, recipe, n, settings.cleanup)
+    return finish_blend(pair, analysis, recipe, n, settings.cleanup, carry_rotations=carry_rotations)
 
 
 @dataclass(frozen=True)
@@ -158,17 +159,22 @@ def pair_constants(pair: PreparedPair) -> PairConstants:
 
 def finish_blend(pair: PreparedPair, analysis: Analysis, recipe: Recipe, n_components: int,
                  cleanup: CleanupSettings = CleanupSettings(), *, constants: PairConstants | None = None,
-                 keep_raw: bool = True) -> BlendResult:
+                 keep_raw: bool = True, carry_rotations: bool = False) -> BlendResult:
     """Blend an analysed pair and clean the result up (joint limits, smoothing, planted feet).
 
     ``constants`` (`pair_constants`) saves working them out again; without ``keep_raw`` the
     blend before clean-up is made into a clip only where the clean-up needs it (Live shows
-    the cleaned result alone), and `BlendResult.raw_clip` may be None.
+    the cleaned result alone), and `BlendResult.raw_clip` may be None. With
+    ``carry_rotations`` the result clip keeps the rotations it was made from
+    (`Clip.joint_rotations`), which save a bake that follows turning its channels back into
+    matrices; without it they are let go (the memory of a long clip).
     """
     name = result_name(pair.clip_a, pair.clip_b, recipe, n_components)
     rows = blend_rows(pair, analysis, recipe, n_components)
     changes_rows = cleanup.clamp_deg is not None or cleanup.smooth_hz is not None
     raw = result_clip(pair, rows, name) if keep_raw or not changes_rows else None
+    if changes_rows:  # the clean-up makes a clip of its own rows: the raw one's rotations are of no use to it
+        raw = _without_rotations(raw) or raw
     base = pair.base_clip
     if constants is None:  # once only: what the clean-up asks for is worked out where it runs
         constants = PairConstants(pair.space.limit_basis(pair.a_all, pair.b_all), None, None,
@@ -182,5 +188,22 @@ def finish_blend(pair: PreparedPair, analysis: Analysis, recipe: Recipe, n_compo
     done = clean_up(rows, raw, space, base, cleanup, feet=None if gait is None else gait.feet,
                     contacts=None if gait is None else gait.contacts, up=pair.up, root=constants.root,
                     floor=constants.floor, base_feet=constants.base_feet)
+    done, raw = _let_go_of_rotations(done, raw, keep_result=carry_rotations)
     return BlendResult(done.clip, pair, analysis, recipe, n_components, float(analysis.sigma_at(n_components)),
                        rows, raw, done)
+
+
+def _without_rotations(clip: Clip | None) -> Clip | None:
+    return None if clip is None or clip.joint_rotations is None else clip.with_motion(clip.motion, joint_rotations=None)
+
+
+def _let_go_of_rotations(done: Cleanup, raw: Clip | None, keep_result: bool) -> tuple[Cleanup, Clip | None]:
+    """The clean-up and the raw blend without the rotations their clips carry
+    (`Clip.joint_rotations`, 72 bytes a joint a frame: 144 MB a clip of 100k frames and 20
+    joints), the result's kept if ``keep_result``."""
+    result = done.clip if keep_result else _without_rotations(done.clip) or done.clip
+    lock = done.foot_lock
+    if lock is not None:
+        lock = replace(lock, clip=_without_rotations(lock.clip) or lock.clip)
+    raw = raw if raw is done.clip and keep_result else (_without_rotations(raw) or raw)
+    return replace(done, clip=result, foot_lock=lock), raw
