@@ -127,3 +127,24 @@ def test_joint_arrays_index_like_joint_transforms_without_making_them(samples):
         views[0][:, next(j for j in range(len(clip.skeleton.joints)) if j not in asked)]
     with pytest.raises(ValueError):  # the memo's arrays are read-only
         views[0][:, leg[0]][0] = 0.0
+
+
+def test_the_memo_keeps_at_most_its_limit_and_counts_what_it_holds():
+    from pca_blend.core.motion import kinematics
+
+    memo = kinematics._Memo(limit=12_000)  # one clip's two joints (7,680 bytes), not two clips'
+    saved = kinematics._memo
+    kinematics._memo = memo
+    try:
+        clips = [chain_clip(np.random.default_rng(seed).normal(size=(40, 9))) for seed in range(4)]
+        for clip in clips:
+            joint_transforms(clip)
+            held = sum(entry[4] for entry in memo.entries.values())
+            assert memo.held == held <= memo.limit
+        assert len(memo.entries) == 1  # the older clips went first
+        clips[-1].motion[0, 3] += 1.0  # changed in place: computed again, counted once
+        joint_transforms(clips[-1])
+        assert memo.held == sum(entry[4] for entry in memo.entries.values()) <= memo.limit
+        assert len(memo.entries) == 1
+    finally:
+        kinematics._memo = saved

@@ -159,6 +159,7 @@ class _Memo:
 
     def __init__(self, limit: int) -> None:
         self.limit = limit
+        self.held = 0  # bytes of all entries' joints
         self.entries: OrderedDict[tuple[int, int, int], list] = OrderedDict()  # key -> [motion ref, skeleton, crc, joints, bytes, carried rotations ref]
 
     @staticmethod
@@ -183,6 +184,9 @@ class _Memo:
         carried = clip.joint_rotations
         carried_reference = (lambda: None) if carried is None else weakref.ref(carried)
         joints: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        stale = self.entries.pop(key, None)  # the same ids, other contents: computed again
+        if stale is not None:
+            self.held -= stale[4]
         self.entries[key] = [reference, clip.skeleton, checksum, joints, 0, carried_reference]
         return joints
 
@@ -191,11 +195,13 @@ class _Memo:
         entry = self.entries.get(key)
         if entry is None:
             return
-        entry[4] += sum(array.nbytes for array in transform)
-        while len(self.entries) > 1 and sum(e[4] for e in self.entries.values()) > self.limit:
-            self.entries.popitem(last=False)
-        if entry[4] > self.limit:  # one clip larger than the whole memo: not kept
-            self.entries.pop(key, None)
+        added = sum(array.nbytes for array in transform)
+        entry[4] += added
+        self.held += added
+        while len(self.entries) > 1 and self.held > self.limit:
+            self.held -= self.entries.popitem(last=False)[1][4]
+        if entry[4] > self.limit and self.entries.pop(key, None) is not None:  # one clip larger than the whole memo
+            self.held -= entry[4]
 
 
 MEMO_BYTES = 192 << 20

@@ -77,7 +77,9 @@ def make_continuous(angles: np.ndarray, order: str, out: np.ndarray | None = Non
         switch = (np.pi - first) ** 2 + middle_switch**2 + (np.pi - last) ** 2
         counts = np.cumsum(switch < stay, axis=0) + switches
         switches = counts[-1]
-        chosen = np.where((counts % 2 == 1)[..., None], twin_triples(after), after)
+        on_twin = counts % 2 == 1
+        # Most blocks keep to one kind throughout: no twins to make then.
+        chosen = np.where(on_twin[..., None], twin_triples(after), after) if on_twin.any() else after
         # Each channel on the branch nearest the frame before (`unwrap`, carried over).
         turns = np.empty(chosen.shape)
         turns[0] = np.round((chosen[0] - chosen_before) / TAU)
