@@ -333,43 +333,54 @@ def _lock_leg(clip: Clip, positions: np.ndarray, orientations: np.ndarray, foot:
     ankle_parent = _parent_orientation(clip, orientations, foot.ankle, frames)
     hip_global, knee_global = orientations[frames, foot.hip], orientations[frames, foot.knee]
     ankle_global = orientations[frames, foot.ankle]
-    hip_local = transpose(hip_parent) @ hip_global
-    knee_local = transpose(knee_parent) @ knee_global
+    new_hip_local, new_knee_local, new_ankle_local = (np.empty((frames.size, 3, 3)) for _ in range(3))
 
-    # Contact frames: the IK on the lowered leg, kept as changes D of the local rotations
-    # (local_new = local @ D). The hip's parent does not turn; the knee's turns by q_hip, so
-    # D_knee = knee^T q_hip^T q_knee q_hip knee (globals).
+    # Contact frames: the IK on the lowered leg. Q_hip turns the hip's global orientation H,
+    # and with it the knee's parent (joints between hip and knee ride along rigidly), and
+    # Q_knee the knee's: the new globals are Q_hip H and Q_knee Q_hip K, the ankle's new parent
+    # Q_knee Q_hip P_ankle.
     q_hip, q_knee, unreached = solve_leg(
         positions[on, foot.hip] + lowering[on], positions[on, foot.knee] + lowering[on],
         positions[on, foot.ankle] + lowering[on], target[on], _hinge(positions, orientations, foot)[on],
     )
-    change_hip = np.empty((frame_count, 3, 3))
-    change_knee = np.empty((frame_count, 3, 3))
-    change_hip[on] = transpose(hip_global[locked]) @ q_hip @ hip_global[locked]
-    change_knee[on] = transpose(knee_global[locked]) @ transpose(q_hip) @ q_knee @ q_hip @ knee_global[locked]
+    legs = q_knee @ q_hip
+    new_hip_local[locked] = transpose(hip_parent[locked]) @ (q_hip @ hip_global[locked])
+    new_knee_local[locked] = transpose(q_hip @ knee_parent[locked]) @ (legs @ knee_global[locked])
+    new_ankle_local[locked] = transpose(legs @ ankle_parent[locked]) @ (ankle_global[locked] if goal is None else goal[on])
 
-    # Ease frames: the nearest run ends' changes, weighted (a bent knee never snaps straight
-    # the way a solve for a target out of reach would make it), and the foot turned towards
-    # the planted orientation by the same weights.
-    new_hip_local, new_knee_local, ankle_goal = hip_local.copy(), knee_local.copy(), ankle_global.copy()
-    new_hip_local[locked] = hip_local[locked] @ change_hip[on]
-    new_knee_local[locked] = knee_local[locked] @ change_knee[on]
-    hip_turn = _eased_turns(plan, off, lambda edges, near: so3.log(change_hip[edges]))
-    knee_turn = _eased_turns(plan, off, lambda edges, near: so3.log(change_knee[edges]))
-    new_hip_local[~locked] = hip_local[~locked] @ so3.exp(hip_turn)
-    new_knee_local[~locked] = knee_local[~locked] @ so3.exp(knee_turn)
+    # Ease frames: the nearest run ends' changes of the local rotations (local_new = local @ D,
+    # D_hip = H^T Q_hip H, D_knee = K^T Q_hip^T Q_knee Q_hip K), weighted (a bent knee never
+    # snaps straight the way a solve for a target out of reach would make it), and the foot
+    # turned towards the planted orientation by the same weights.
+    at = np.full(frame_count, -1)
+    at[on] = np.arange(on.size)
+    own_hip, own_knee = orientations[:, foot.hip], orientations[:, foot.knee]
+
+    def hip_change(edges, near):  # each run end's change once, however many frames ease towards it
+        ends, which = np.unique(edges, return_inverse=True)
+        return so3.log(transpose(own_hip[ends]) @ q_hip[at[ends]] @ own_hip[ends])[which]
+
+    def knee_change(edges, near):
+        ends, which = np.unique(edges, return_inverse=True)
+        return so3.log(transpose(own_knee[ends]) @ transpose(q_hip[at[ends]]) @ legs[at[ends]] @ own_knee[ends])[which]
+
+    eased = ~locked
+    hip_local = transpose(hip_parent[eased]) @ hip_global[eased]
+    knee_local = transpose(knee_parent[eased]) @ knee_global[eased]
+    eased_hip = hip_local @ so3.exp(_eased_turns(plan, off, hip_change))
+    eased_knee = knee_local @ so3.exp(_eased_turns(plan, off, knee_change))
+    ankle_goal = ankle_global[eased]
     if goal is not None:
-        ankle_goal[locked] = goal[on]
         own = orientations[:, foot.ankle]
         foot_turn = _eased_turns(plan, off, lambda edges, near: so3.log(transpose(own[near]) @ goal[edges]))
-        ankle_goal[~locked] = ankle_global[~locked] @ so3.exp(foot_turn)
-
+        ankle_goal = ankle_goal @ so3.exp(foot_turn)
     # The ankle's local rotation that gives the foot its goal orientation under the new leg
     # (joints between hip and knee, or knee and ankle, ride along rigidly).
-    new_hip_global = hip_parent @ new_hip_local
-    new_knee_global = new_hip_global @ transpose(hip_global) @ knee_parent @ new_knee_local
-    new_ankle_parent = new_knee_global @ transpose(knee_global) @ ankle_parent
-    new_ankle_local = transpose(new_ankle_parent) @ ankle_goal
+    new_hip_global = hip_parent[eased] @ eased_hip
+    new_knee_global = new_hip_global @ transpose(hip_global[eased]) @ knee_parent[eased] @ eased_knee
+    new_ankle_parent = new_knee_global @ transpose(knee_global[eased]) @ ankle_parent[eased]
+    new_hip_local[eased], new_knee_local[eased] = eased_hip, eased_knee
+    new_ankle_local[eased] = transpose(new_ankle_parent) @ ankle_goal
     return frames, (new_hip_local, new_knee_local, new_ankle_local), on[unreached]
 
 
