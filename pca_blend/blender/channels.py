@@ -200,9 +200,12 @@ def _in_bone_space(rotations: list[np.ndarray], rests: np.ndarray) -> np.ndarray
     (F, 9) @ (9, 9) product per joint instead of 2·F·G products of 3 x 3 matrices.
     """
     frames, count = rotations[0].shape[0], len(rotations)
+    rests = np.asarray(rests, dtype=float)
+    # Every joint's M0 ⊗ M0 at once: entry (3i + k, 3j + l) is M0[i, j] M0[k, l] (np.kron's values).
+    maps = (rests[:, :, None, :, None] * rests[:, None, :, None, :]).reshape(count, 9, 9)
     result = np.empty((frames, count, 3, 3))
     for g in range(count):
-        result[:, g] = (rotations[g].reshape(frames, 9) @ np.kron(rests[g], rests[g])).reshape(frames, 3, 3)
+        result[:, g] = (rotations[g].reshape(frames, 9) @ maps[g]).reshape(frames, 3, 3)
     return result
 
 
