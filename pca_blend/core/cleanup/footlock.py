@@ -28,6 +28,7 @@ orientation.
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
@@ -247,6 +248,27 @@ def _plan(contact: np.ndarray, ease_frames: int) -> _Plan:
     following = np.searchsorted(starts, frames, side="right")  # the first run starting after
     before, before_weight = side(following, starts[np.minimum(following, len(runs) - 1)] - frames, eases_before)
     return _Plan(runs, middles, after, after_weight, before, before_weight, on_run)
+
+
+_PLANS_KEPT = 4  # contacts of the last few pairs (Live locks the same base's feet at every re-bake)
+_plans_kept: OrderedDict[tuple, list[_Plan]] = OrderedDict()
+
+
+def _plans(contacts: np.ndarray, ease_frames: int) -> list[_Plan]:
+    """`_plan` of each foot (column) of ``contacts`` (F, feet), kept for the same contacts
+    and ease (read-only)."""
+    key = (contacts.shape, contacts.tobytes(), ease_frames)
+    plans = _plans_kept.get(key)
+    if plans is None:
+        plans = [_plan(contacts[:, k], ease_frames) for k in range(contacts.shape[1])]
+        for plan in plans:
+            for array in (plan.after, plan.after_weight, plan.before, plan.before_weight, plan.on_run):
+                array.setflags(write=False)
+        _plans_kept[key] = plans
+        while len(_plans_kept) > _PLANS_KEPT:
+            _plans_kept.popitem(last=False)
+    _plans_kept.move_to_end(key)
+    return plans
 
 
 def _sink(ankle: np.ndarray, toe: np.ndarray, floor: np.ndarray, up: np.ndarray) -> np.ndarray:
@@ -583,7 +605,7 @@ def lock_feet(
     allowed = max_sink * leg
 
     positions, orientations = joint_arrays(clip, _leg_joints(feet) + [root])
-    plans = [_plan(contacts[:, k], ease_frames) for k in range(len(feet))]
+    plans = _plans(contacts, ease_frames)
     base_clip = base.clip if isinstance(base, BaseFeet) else base
     if base_clip is not None and (base_clip.frame_count != frame_count
                                   or base_clip.skeleton.joint_names != clip.skeleton.joint_names):
