@@ -464,3 +464,27 @@ def test_an_armature_never_evaluated_can_switch_actions(blender):
     assert compat.assigned_action(obj) == first
     if compat.is_slotted():
         assert compat.assigned_slot(obj) == compat.slot_for(obj, first)
+
+
+def test_rest_rotations_are_each_bones_rest_in_file_axes_and_follow_an_edit_of_the_rest(blender):
+    from pca_blend.blender.rigs import armature_skeleton, rest_rotations
+    from pca_blend.core.rotations.so3 import nearest_rotation
+
+    obj = make_rig(blender, RigSpec(modes=MIXED, roll_seed=3, a_pose=True))
+    skeleton = armature_skeleton(obj)
+
+    def one_bone_at_a_time():
+        inverse = axes().T
+        return nearest_rotation(np.array([inverse @ np.array(obj.data.bones[joint.name].matrix_local.to_3x3())
+                                          for joint in skeleton.joints]))
+
+    rests = rest_rotations(obj, skeleton)
+    np.testing.assert_array_equal(rests, one_bone_at_a_time())
+    assert rest_rotations(obj, skeleton) is rests  # kept: the same rests, not worked out again
+    blender.context.view_layer.objects.active = obj
+    blender.ops.object.mode_set(mode="EDIT")
+    obj.data.edit_bones["LeftLeg"].roll += 0.5
+    blender.ops.object.mode_set(mode="OBJECT")
+    rolled = rest_rotations(obj, skeleton)
+    np.testing.assert_array_equal(rolled, one_bone_at_a_time())
+    assert np.abs(rolled - rests).max() > 0.1

@@ -77,8 +77,13 @@ def pose_path(bone_name: str, prop: str) -> str:
 def store_skeleton(obj: bpy.types.Object, clip: Clip, frame_seconds: float | None = None) -> None:
     """Remember the file's hierarchy on the armature, for extraction and export, and what one
     frame of its actions lasts (`frame_seconds`; default the clip's frame time: a key a frame)."""
-    obj[SKELETON_PROPERTY] = json.dumps(skeleton_to_dict(clip.skeleton))
-    obj[FRAME_TIME_PROPERTY] = float(clip.frame_time if frame_seconds is None else frame_seconds)
+    layout = json.dumps(skeleton_to_dict(clip.skeleton))
+    frame_time = float(clip.frame_time if frame_seconds is None else frame_seconds)
+    # Set only when they change: a Live re-bake stores the same layout every time.
+    if obj.get(SKELETON_PROPERTY) != layout:
+        obj[SKELETON_PROPERTY] = layout
+    if obj.get(FRAME_TIME_PROPERTY) != frame_time:
+        obj[FRAME_TIME_PROPERTY] = frame_time
     if clip.source:
         obj[SOURCE_PROPERTY] = clip.source
 
@@ -209,17 +214,35 @@ def set_scene_seconds(scene: bpy.types.Scene, seconds: float) -> None:
     scene.render.fps_base = scene.render.fps / rate
 
 
+_REST_ROTATIONS_KEPT = 8  # armatures whose rests were last asked for (a Live re-bake asks every time)
+_rest_rotations_kept: dict[tuple, np.ndarray] = {}
+
+
 def rest_rotations(obj: bpy.types.Object, skeleton: Skeleton) -> np.ndarray:
-    """(J, 3, 3) M0 = G⁻¹ · M per joint: the bone's rest orientation in the file's axes."""
+    """(J, 3, 3) M0 = G⁻¹ · M per joint: the bone's rest orientation in the file's axes
+    (read-only; kept for the same rest matrices, axes and joints)."""
     bones = obj.data.bones
+    matrices = np.empty(16 * len(bones), dtype=np.float32)
+    bones.foreach_get("matrix_local", matrices)  # column-major, as Blender keeps them
     axes_inverse = file_axes(obj).T
-    rests = np.empty((len(skeleton.joints), 3, 3))
-    for index, joint in enumerate(skeleton.joints):
-        bone = bones.get(joint.name)
-        if bone is None:
-            raise PcaBlendError(f"armature '{obj.name}' has no bone '{joint.name}'")
-        rests[index] = axes_inverse @ np.array(bone.matrix_local.to_3x3(), dtype=float)
+    names = tuple(joint.name for joint in skeleton.joints)
+    key = (matrices.tobytes(), axes_inverse.tobytes(), tuple(bones.keys()), names)
+    kept = _rest_rotations_kept.get(key)
+    if kept is not None:
+        return kept
+    place = {name: index for index, name in enumerate(bones.keys())}
+    local = np.swapaxes(matrices.reshape(-1, 4, 4)[:, :3, :3], -1, -2).astype(float)
+    rests = np.empty((len(names), 3, 3))
+    for index, name in enumerate(names):
+        if name not in place:
+            raise PcaBlendError(f"armature '{obj.name}' has no bone '{name}'")
+        rests[index] = axes_inverse @ local[place[name]]
     # Blender keeps matrices in float32, so they are orthonormal only to about 1e-7. Near
     # gimbal lock Euler decomposition amplifies that into hundredths of a degree: use the
     # nearest true rotation (polar decomposition) instead.
-    return nearest_rotation(rests)
+    rests = nearest_rotation(rests)
+    rests.setflags(write=False)
+    if len(_rest_rotations_kept) >= _REST_ROTATIONS_KEPT:
+        _rest_rotations_kept.pop(next(iter(_rest_rotations_kept)))
+    _rest_rotations_kept[key] = rests
+    return rests
