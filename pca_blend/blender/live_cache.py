@@ -118,7 +118,13 @@ def fitted(pair: PreparedPair) -> tuple[Analysis, PairConstants]:
 
 
 def has_read(key: tuple) -> bool:
-    return _kept.sources_key == key and _kept.read is not None
+    if _kept.sources_key == key and _kept.read is not None:
+        # The same prints: keep this very key, so that the comparisons that follow with it
+        # (`read`, `prepared`, `has_pair`) find it identical at once instead of going
+        # through every key's bytes again.
+        _kept.sources_key = key
+        return True
+    return False
 
 
 def has_pair(key: tuple, chosen) -> bool:
