@@ -153,11 +153,11 @@ def rekey(obj: bpy.types.Object, action: bpy.types.Action, base: Source, clip: C
     No data-block is added."""
     name = blender_text(name)
     clip = clip_on_armature(clip.with_motion(clip.motion, name=name), obj)
-    pipeline.check_bakeable(clip)
     old_name = action.name
     if rigs.has_stored_skeleton(obj) and obj is not base.obj:  # a BVH layout's result: one key per frame
-        pipeline.rebake_in_place(obj, clip)
+        pipeline.rebake_in_place(obj, clip)  # (which checks the clip first)
         return
+    pipeline.check_bakeable(clip)
     frames = base_frames(base, clip, bpy.context.scene)
     slot = compat.slot_for(obj, action)
     if compat.is_slotted() and slot is None:
