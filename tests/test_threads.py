@@ -1,9 +1,11 @@
-"""The batch command's one BLAS thread (pca_blend.threads.py)."""
+"""One BLAS thread (pca_blend.threads.py): the batch command's, and the add-on's inside Blender."""
 
 import os
 import subprocess
 import sys
 from pathlib import Path
+
+import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -27,3 +29,84 @@ def test_the_batch_entry_points_ask_for_one_blas_thread_before_numpy_loads():
     for entry in ("__main__.py", "batch.py"):
         text = (ROOT / "pca_blend" / entry).read_text()
         assert text.index("one_blas_thread()") < text.index("interrupts")
+
+
+_PROBE_SINGLE = """
+import os, sys
+for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.pop(name, None)
+import numpy
+import pca_blend.threads as t
+before = t.blas_threads()
+if before is None:
+    print("no OpenBLAS")
+    sys.exit(0)
+t._openblas_threads()[1](2)  # as OpenBLAS starts on a machine of two cores or more
+with t.single_blas_thread():
+    inside = t.blas_threads()
+    numpy.ones((200, 200)) @ numpy.ones((200, 200))
+after = t.blas_threads()
+try:
+    with t.single_blas_thread():
+        raise KeyError("raised inside")
+except KeyError:
+    pass
+print(inside, after, t.blas_threads())
+os.environ["OPENBLAS_NUM_THREADS"] = "2"  # a count the user set: left alone
+with t.single_blas_thread():
+    print(t.blas_threads())
+"""
+
+
+def test_the_add_ons_work_runs_on_one_blas_thread_and_gives_the_count_back():
+    """Inside Blender numpy is loaded already: `single_blas_thread` asks numpy's OpenBLAS for
+    one thread while the block runs and restores the count it had, also after an error, and
+    leaves a count set in the environment alone."""
+    import numpy
+
+    done = subprocess.run([sys.executable, "-c", _PROBE_SINGLE], capture_output=True, text=True, check=True, cwd=ROOT)
+    lines = done.stdout.split()
+    if lines[:2] == ["no", "OpenBLAS"]:
+        assert "openblas" not in str(numpy.show_config(mode="dicts")).lower()  # only where it truly has none
+        return
+    assert lines == ["1", "2", "2", "2"]
+
+
+_PROBE_STEPS = """
+import os
+for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.pop(name, None)
+import numpy
+import pca_blend.threads as t
+from pca_blend.blender import modal
+if t.blas_threads() is None:
+    print("no OpenBLAS")
+    raise SystemExit(0)
+t._openblas_threads()[1](2)
+seen = []
+
+def work():
+    seen.append(t.blas_threads())
+    yield 0.5, "half"
+    seen.append(t.blas_threads())
+    return "made"
+
+assert modal.run_to_end(work()) == "made"
+runner = modal.StepRunner(work())
+runner.step()
+seen.append(t.blas_threads())  # between steps: Blender's own count
+runner.step()
+print("seen:", *seen, runner.value, t.blas_threads())
+"""
+
+
+@pytest.mark.blender
+def test_the_add_ons_steps_run_on_one_blas_thread_and_blender_gets_its_count_back_between_them():
+    """Every long operation of the add-on (the panel's operators, Live, the batch's import)
+    runs its steps through `modal`: each step on one BLAS thread, Blender's count in between."""
+    pytest.importorskip("bpy")
+    done = subprocess.run([sys.executable, "-c", _PROBE_STEPS], capture_output=True, text=True, check=True, cwd=ROOT)
+    if "no OpenBLAS" in done.stdout:
+        return
+    seen = next(line for line in done.stdout.splitlines() if line.startswith("seen:"))  # (bpy prints too)
+    assert seen.split()[1:] == ["1", "1", "1", "2", "1", "made", "2"]

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from collections.abc import Callable, Generator
 
+from ..threads import single_blas_thread
+
 Steps = Generator[tuple[float, str], None, object]
 Progress = Callable[[float, str], None]
 
@@ -22,14 +24,16 @@ VIEW_EVENTS = frozenset({"MIDDLEMOUSE", "WHEELUPMOUSE", "WHEELDOWNMOUSE", "TRACK
 
 
 def run_to_end(steps: Steps, progress: Progress | None = None):
-    """Run every step now; what the work returns."""
-    while True:
-        try:
-            fraction, stage = next(steps)
-        except StopIteration as done:
-            return done.value
-        if progress is not None:
-            progress(fraction, stage)
+    """Run every step now (numpy's BLAS on one thread: `threads.single_blas_thread`); what the
+    work returns."""
+    with single_blas_thread():
+        while True:
+            try:
+                fraction, stage = next(steps)
+            except StopIteration as done:
+                return done.value
+            if progress is not None:
+                progress(fraction, stage)
 
 
 class StepRunner:
@@ -48,7 +52,8 @@ class StepRunner:
         if self.state != RUNNING:
             return self.state
         try:
-            fraction, self.stage = next(self.steps)
+            with single_blas_thread():  # (given back between steps: Blender runs in between)
+                fraction, self.stage = next(self.steps)
         except StopIteration as done:
             self.state, self.value = FINISHED, done.value
             return self.state
