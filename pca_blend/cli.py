@@ -29,6 +29,7 @@ from typing import NoReturn
 import numpy as np
 
 from . import __version__
+from .threads import single_blas_thread
 from .core.io import interrupts, temporaries
 from .core.io.atomic import check_free_space, check_writable, staged_outputs
 from .core.io.inputs import check_frames
@@ -386,8 +387,9 @@ def _quiet_numerics():
 def main(argv: list[str] | None = None) -> int:
     """Entry point; `argv` excludes the program name."""
     argv = sys.argv[1:] if argv is None else argv
+    # One BLAS thread also where numpy loaded before the entry point could ask (threads.py).
     with interrupts.ending_cleanly(), temporaries.recording_written(), _quiet_numerics(), \
-            temporaries.blender_temporary_folder():
+            temporaries.blender_temporary_folder(), single_blas_thread():
         try:
             args = build_parser().parse_args(argv)
             run(args)
