@@ -368,7 +368,8 @@ def _lock_leg(clip: Clip, positions: np.ndarray, orientations: np.ndarray, foot:
     legs = q_knee @ q_hip
     new_hip_local[locked] = transpose(hip_parent[locked]) @ (q_hip @ hip_global[locked])
     new_knee_local[locked] = transpose(q_hip @ knee_parent[locked]) @ (legs @ knee_global[locked])
-    new_ankle_local[locked] = transpose(legs @ ankle_parent[locked]) @ (ankle_global[locked] if goal is None else goal[on])
+    foot_goal = ankle_global[locked] if goal is None else goal[on]
+    new_ankle_local[locked] = transpose(legs @ ankle_parent[locked]) @ foot_goal
 
     # Ease frames: the nearest run ends' changes of the local rotations (local_new = local @ D,
     # D_hip = H^T Q_hip H, D_knee = K^T Q_hip^T Q_knee Q_hip K), weighted (a bent knee never

@@ -117,7 +117,8 @@ def result_name(clip_a: Clip, clip_b: Clip, recipe: Recipe, n_components: int) -
 
 
 def blend_clips(clip_a: Clip, clip_b: Clip, settings: BlendSettings = BlendSettings(), *,
-                still: tuple[tuple[str, ...], tuple[str, ...]] = ((), ()), carry_rotations: bool = False) -> BlendResult:
+                still: tuple[tuple[str, ...], tuple[str, ...]] = ((), ()),
+                carry_rotations: bool = False) -> BlendResult:
     """The whole method of METHOD.md on two clips, then the clean-up the settings ask for;
     `still` names the joints A's and B's sources leave unanimated (see `prepare_pair`);
     `carry_rotations` as `finish_blend` has it."""

@@ -160,7 +160,8 @@ class _Memo:
     def __init__(self, limit: int) -> None:
         self.limit = limit
         self.held = 0  # bytes of all entries' joints
-        self.entries: OrderedDict[tuple[int, int, int], list] = OrderedDict()  # key -> [motion ref, skeleton, crc, joints, bytes, carried rotations ref]
+        # key -> [motion ref, skeleton, crc, joints, bytes, ref of the rotations the clip carries]
+        self.entries: OrderedDict[tuple[int, int, int], list] = OrderedDict()
 
     @staticmethod
     def _key(clip: Clip) -> tuple[int, int, int]:
