@@ -129,3 +129,5 @@ def test_a_blend_lets_go_of_the_rotations_unless_asked_to_keep_them():
     assert result.cleanup.foot_lock.clip.joint_rotations is None
     kept = blend_clips(a, b, BlendSettings(), carry_rotations=True)
     np.testing.assert_array_equal(kept.clip.motion, result.clip.motion)  # the same blend either way
+    untouched = blend_clips(a, b, BlendSettings(foot_lock=False, clamp_deg=None))  # no step changes the blend
+    assert untouched.clip is untouched.raw_clip and untouched.clip.joint_rotations is None

@@ -175,7 +175,7 @@ def finish_blend(pair: PreparedPair, analysis: Analysis, recipe: Recipe, n_compo
     changes_rows = cleanup.clamp_deg is not None or cleanup.smooth_hz is not None
     raw = result_clip(pair, rows, name) if keep_raw or not changes_rows else None
     if changes_rows:  # the clean-up makes a clip of its own rows: the raw one's rotations are of no use to it
-        raw = _without_rotations(raw) or raw
+        raw = _without_rotations(raw)
     base = pair.base_clip
     if constants is None:  # once only: what the clean-up asks for is worked out where it runs
         constants = PairConstants(pair.space.limit_basis(pair.a_all, pair.b_all), None, None,
@@ -195,16 +195,19 @@ def finish_blend(pair: PreparedPair, analysis: Analysis, recipe: Recipe, n_compo
 
 
 def _without_rotations(clip: Clip | None) -> Clip | None:
-    return None if clip is None or clip.joint_rotations is None else clip.with_motion(clip.motion, joint_rotations=None)
+    """The clip without the rotations it carries (itself where it carries none)."""
+    if clip is None or clip.joint_rotations is None:
+        return clip
+    return clip.with_motion(clip.motion, joint_rotations=None)
 
 
 def _let_go_of_rotations(done: Cleanup, raw: Clip | None, keep_result: bool) -> tuple[Cleanup, Clip | None]:
     """The clean-up and the raw blend without the rotations their clips carry
     (`Clip.joint_rotations`, 72 bytes a joint a frame: 144 MB a clip of 100k frames and 20
-    joints), the result's kept if ``keep_result``."""
-    result = done.clip if keep_result else _without_rotations(done.clip) or done.clip
+    joints), the result's kept if ``keep_result``; a raw blend that is the result stays it."""
+    result = done.clip if keep_result else _without_rotations(done.clip)
+    raw = result if raw is done.clip else _without_rotations(raw)
     lock = done.foot_lock
     if lock is not None:
-        lock = replace(lock, clip=_without_rotations(lock.clip) or lock.clip)
-    raw = raw if raw is done.clip and keep_result else (_without_rotations(raw) or raw)
+        lock = replace(lock, clip=_without_rotations(lock.clip))
     return replace(done, clip=result, foot_lock=lock), raw
