@@ -49,10 +49,12 @@ def _pops(rotations: np.ndarray, a_on_base: np.ndarray, b_on_base: np.ndarray, p
     return pops.to_dict()
 
 
-def _hinges(rotations: np.ndarray, pair, inputs, axes) -> dict:
+def _hinges(rotations: np.ndarray, pair, axes) -> dict:
     """How far the result bends each hinge joint (knees, elbows: joints whose inputs turn
-    mainly about one axis) beyond the range both inputs span, over all their frames."""
-    hinges = hinge_excess(rotations, *inputs, list(pair.layout.joints), axes)
+    mainly about one axis) beyond the range both inputs span, over all their frames (their
+    `hinge_axes`, found already: `hinge_excess` then reads no input rotations, and the
+    inputs' every frame may be let go)."""
+    hinges = hinge_excess(rotations, None, None, list(pair.layout.joints), axes)
     worst = hinges.worst
     return {
         "joints": hinges.joints,
@@ -62,41 +64,70 @@ def _hinges(rotations: np.ndarray, pair, inputs, axes) -> dict:
     }
 
 
+class _Decoded:
+    """Rows' rotations, each set decoded once while it is wanted and let go after: each is a
+    clip-long (F, J3, 3, 3) array (144 MB at 100k frames and 20 joints), and the figures
+    need at most three of them at a time."""
+
+    def __init__(self, space):
+        self.space = space
+        self.kept: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+    def __call__(self, rows: np.ndarray) -> np.ndarray:
+        """The rows' rotations (the base's rows serve as both its every frame and itself on
+        its own frames: one decode)."""
+        if id(rows) not in self.kept:
+            self.kept[id(rows)] = (rows, self.space.decode_rotations(rows))  # the rows kept: their id stays theirs
+        return self.kept[id(rows)][1]
+
+    def keep_only(self, *rows: np.ndarray) -> None:
+        """Let go of every decode but those of ``rows``."""
+        wanted = {id(r) for r in rows}
+        self.kept = {key: value for key, value in self.kept.items() if key in wanted}
+
+
 def _rotation_figures(result: BlendResult) -> dict:
-    """The figures read off the rotations of the result, the raw blend and the inputs."""
+    """The figures read off the rotations of the result, the raw blend and the inputs.
+
+    Rotations only: no figure reads the Euler channels, which cost more than the rotations.
+    The inputs' every frame give the hinge axes first and are let go; then A and B on the
+    base's frames stay while the raw blend and then the result come and go one after the
+    other (three clip-long arrays at a time instead of five).
+    """
     pair = result.pair
     space = pair.space
-    decoded: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-
-    def rotations_of(rows: np.ndarray) -> np.ndarray:
-        """The rows' rotations, decoded once: the base's rows serve as both its every frame
-        and itself on its own frames."""
-        if id(rows) not in decoded:
-            decoded[id(rows)] = (rows, space.decode_rotations(rows))  # the rows kept: their id stays theirs
-        return decoded[id(rows)][1]
-
-    # Rotations only: no figure reads the Euler channels, which cost more than the rotations.
+    joints = list(pair.layout.joints)
+    rotations_of = _Decoded(space)
+    axes = hinge_axes(rotations_of(pair.a_all), rotations_of(pair.b_all), joints)  # every frame of A and B
+    rotations_of.keep_only(pair.a_on_base, pair.b_on_base)
     a_on_base, b_on_base = rotations_of(pair.a_on_base), rotations_of(pair.b_on_base)
-    raw_poses = rotations_of(result.rows)
-    final_poses = raw_poses if result.clip is result.raw_clip else analysed_poses(pair, result.clip).rotations
-    inputs = (rotations_of(pair.a_all), rotations_of(pair.b_all))  # every frame of A and B
-    axes = hinge_axes(*inputs, list(pair.layout.joints))
-    thresholds = pop_thresholds_deg(a_on_base, b_on_base, pair.base_clip.frame_time, len(pair.layout.joints))
-    figures = {
-        **_distances(final_poses, a_on_base, b_on_base),
-        "geodesic_a_to_b_deg": _mean_geodesic_deg(a_on_base, b_on_base),
+    thresholds = pop_thresholds_deg(a_on_base, b_on_base, pair.base_clip.frame_time, len(joints))
+    a_to_b = _mean_geodesic_deg(a_on_base, b_on_base)
+
+    def rotation_figures(rotations: np.ndarray) -> tuple[dict, dict, dict]:
+        return (_distances(rotations, a_on_base, b_on_base), _pops(rotations, a_on_base, b_on_base, pair, thresholds),
+                _hinges(rotations, pair, axes))
+
+    raw_distances, raw_pops, raw_hinges = rotation_figures(rotations_of(result.rows))
+    if result.clip is result.raw_clip:
+        final_distances, final_pops, final_hinges = raw_distances, raw_pops, raw_hinges
+    else:
+        rotations_of.keep_only(pair.a_on_base, pair.b_on_base)
+        final_distances, final_pops, final_hinges = rotation_figures(analysed_poses(pair, result.clip).rotations)
+    return {
+        **final_distances,
+        "geodesic_a_to_b_deg": a_to_b,
         # The raw blend's distances in the space the PCA works in (root mean square of the rows).
         "space_rms_to_a_deg": _rms_deg(result.rows - pair.a_on_base),
         "space_rms_to_b_deg": _rms_deg(result.rows - pair.b_on_base),
-        "raw": _distances(raw_poses, a_on_base, b_on_base),
-        "pops": _pops(final_poses, a_on_base, b_on_base, pair, thresholds),
-        "raw_pops": _pops(raw_poses, a_on_base, b_on_base, pair, thresholds),
-        "hinges": _hinges(final_poses, pair, inputs, axes),
-        "raw_hinges": _hinges(raw_poses, pair, inputs, axes),
+        "raw": raw_distances,
+        "pops": final_pops,
+        "raw_pops": raw_pops,
+        "hinges": final_hinges,
+        "raw_hinges": raw_hinges,
         "largest_channel": dict(zip(("label", "share"), largest_channel_share(
             (pair.fit_a, pair.fit_b), list(space.coordinate_labels())))),
     }
-    return figures
 
 
 def blend_figures(result: BlendResult) -> dict:
