@@ -26,8 +26,12 @@ def _mean_geodesic_deg(rotations_x: np.ndarray, rotations_y: np.ndarray) -> floa
     return float(np.degrees(geodesic_angle(rotations_x, rotations_y).mean()))
 
 
-def _rms_deg(difference: np.ndarray) -> float:
-    return float(np.degrees(np.sqrt(np.mean(difference**2))))
+def _rms_deg(rows: np.ndarray, other: np.ndarray) -> float:
+    """Root mean square of ``rows - other`` in degrees, the squares taken in the difference's
+    own array (no second rows-sized temporary)."""
+    difference = np.subtract(rows, other)
+    np.square(difference, out=difference)
+    return float(np.degrees(np.sqrt(np.mean(difference))))
 
 
 def _distances(rotations: np.ndarray, a_on_base: np.ndarray, b_on_base: np.ndarray) -> dict:
@@ -118,8 +122,8 @@ def _rotation_figures(result: BlendResult) -> dict:
         **final_distances,
         "geodesic_a_to_b_deg": a_to_b,
         # The raw blend's distances in the space the PCA works in (root mean square of the rows).
-        "space_rms_to_a_deg": _rms_deg(result.rows - pair.a_on_base),
-        "space_rms_to_b_deg": _rms_deg(result.rows - pair.b_on_base),
+        "space_rms_to_a_deg": _rms_deg(result.rows, pair.a_on_base),
+        "space_rms_to_b_deg": _rms_deg(result.rows, pair.b_on_base),
         "raw": raw_distances,
         "pops": final_pops,
         "raw_pops": raw_pops,
