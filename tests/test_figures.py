@@ -52,3 +52,14 @@ def test_figures_of_a_result_without_clean_up_reuse_the_raw_rotations(walks):
     assert figures["pops"] == figures["raw_pops"] and figures["hinges"] == figures["raw_hinges"]
     assert figures["geodesic_to_a_deg"] == figures["raw"]["geodesic_to_a_deg"]
     assert np.isfinite(figures["geodesic_a_to_b_deg"])
+
+
+def test_space_rms_squares_in_place_with_the_same_bits_as_the_formula():
+    from pca_blend.core.method.figures import _rms_deg
+
+    rng = np.random.default_rng(3)
+    rows, other = rng.normal(size=(500, 12)), rng.normal(size=(500, 12))
+    kept = rows.copy(), other.copy()
+    expected = float(np.degrees(np.sqrt(np.mean((rows - other) ** 2))))
+    assert _rms_deg(rows, other) == expected
+    assert np.array_equal(rows, kept[0]) and np.array_equal(other, kept[1])  # the inputs are left as they were
