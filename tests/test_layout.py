@@ -51,7 +51,7 @@ MODULES = {_module_name(path): _core_imports(path) for path in sorted(CORE.rglob
 
 
 def test_every_module_of_the_core_lives_in_a_family_folder_or_is_shared():
-    loose = [name for name in MODULES if "." not in name and name not in ("", "errors", "progress", *FAMILIES)]
+    loose = [name for name in MODULES if "." not in name and name not in ("", "errors", "progress", "blas", *FAMILIES)]
     assert loose == []
 
 

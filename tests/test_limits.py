@@ -116,3 +116,20 @@ def test_eq9_values_inside_the_range_are_untouched_and_the_rest_lie_on_a_bound(s
     bounds = np.where(eq9 < low, low, high)[~inside]
     np.testing.assert_array_equal(moved, bounds)
     assert np.count_nonzero(result.values != eq9) == result.held
+
+
+def test_a_block_basis_turns_every_piece_of_a_long_clip_as_the_dense_matrix_does():
+    """Long clips are turned a piece of rows at a time (below OpenBLAS' threading size): every
+    row comes out as ``values @ B`` would give it, the last piece's as the first's."""
+    from pca_blend.core.cleanup.limits import TURNED_ROWS, BlockBasis
+    from pca_blend.core.rotations.so3 import exp
+
+    rng = np.random.default_rng(8)
+    axes = exp(rng.normal(size=(5, 3)))
+    blocks = tuple((np.arange(3 * g, 3 * g + 3), axes[g]) for g in range(5))
+    basis = BlockBasis(blocks)
+    values = rng.normal(size=(2 * TURNED_ROWS + 17, 16))  # three pieces; column 15 in no block
+    dense = basis.dense(16)
+    np.testing.assert_allclose(basis.coordinates(values), values @ dense, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(basis.values(basis.coordinates(values)), values, rtol=0, atol=1e-14)
+    np.testing.assert_array_equal(basis.coordinates(values)[:, 15], values[:, 15])

@@ -41,7 +41,8 @@ before = t.blas_threads()
 if before is None:
     print("no OpenBLAS")
     sys.exit(0)
-t._openblas_threads()[1](2)  # as OpenBLAS starts on a machine of two cores or more
+from pca_blend.core.blas import _openblas_threads
+_openblas_threads()[1](2)  # as OpenBLAS starts on a machine of two cores or more
 with t.single_blas_thread():
     inside = t.blas_threads()
     numpy.ones((200, 200)) @ numpy.ones((200, 200))
@@ -82,7 +83,8 @@ from pca_blend.blender import modal
 if t.blas_threads() is None:
     print("no OpenBLAS")
     raise SystemExit(0)
-t._openblas_threads()[1](2)
+from pca_blend.core.blas import _openblas_threads
+_openblas_threads()[1](2)
 seen = []
 
 def work():
@@ -110,3 +112,35 @@ def test_the_add_ons_steps_run_on_one_blas_thread_and_blender_gets_its_count_bac
         return
     seen = next(line for line in done.stdout.splitlines() if line.startswith("seen:"))  # (bpy prints too)
     assert seen.split()[1:] == ["1", "1", "1", "2", "1", "made", "2"]
+
+
+_PROBE_CORE = """
+import os
+for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.pop(name, None)
+import numpy
+from pca_blend.core import blas
+from pca_blend.core.io.bvh import read_bvh
+from pca_blend.core.method import blend, figures
+if blas.blas_threads() is None:
+    print("no OpenBLAS")
+    raise SystemExit(0)
+blas._openblas_threads()[1](2)
+seen = []
+fit = blend.fit_pca
+blend.fit_pca = lambda *rows: (seen.append(blas.blas_threads()), fit(*rows))[1]
+result = blend.blend_clips(read_bvh("sample_bvh/walk_a.bvh"), read_bvh("sample_bvh/walk_b.bvh"))
+seen.append(blas.blas_threads())
+figures.blend_figures(result)
+print("seen:", *seen, blas.blas_threads())
+"""
+
+
+def test_the_cores_entry_points_run_on_one_blas_thread_and_give_the_count_back():
+    """`blend_clips` (and the other entry points of `method`) hold numpy's OpenBLAS to one
+    thread while they work, for a caller whose numpy kept OpenBLAS's default threads."""
+    done = subprocess.run([sys.executable, "-c", _PROBE_CORE], capture_output=True, text=True, check=True, cwd=ROOT)
+    if "no OpenBLAS" in done.stdout:
+        return
+    seen = next(line for line in done.stdout.splitlines() if line.startswith("seen:"))
+    assert seen.split()[1:] == ["1", "2", "2"]

@@ -14,7 +14,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import PcaBlendError
+from ..rotations.blocks import blocks
 
+
+TURNED_ROWS = 8192  # rows per product of a joint's change of basis (see BlockBasis._turned)
 
 # Radians beyond a bound that count as on it where values held on a bound were taken to a clip
 # and back (the limits again after the foot lock): they come back a rounding error outside.
@@ -51,9 +54,13 @@ class BlockBasis:
         values = np.asarray(values, dtype=float)
         result = values.copy()
         for columns, axes in self._stacks:
-            grouped = np.swapaxes(values[:, columns], 0, 1)  # (G, F, m)
-            turned = grouped @ (np.swapaxes(axes, -1, -2) if transpose else axes)
-            result[:, columns] = np.swapaxes(turned, 0, 1)
+            turn = np.swapaxes(axes, -1, -2) if transpose else axes
+            # A piece of rows at a time: a joint's (rows, 3) @ (3, 3) product stays below the
+            # size at which OpenBLAS hands it to its worker thread (which, with another job on
+            # the other core, the caller then waits for); each row's entries are the same.
+            for rows in blocks(values.shape[0], items=TURNED_ROWS):
+                grouped = np.swapaxes(values[rows][:, columns], 0, 1)  # (G, rows, m)
+                result[rows, columns] = np.swapaxes(grouped @ turn, 0, 1)
         return result
 
     def coordinates(self, values: np.ndarray) -> np.ndarray:

@@ -11,6 +11,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..align.modes import DTW_BAND_SECONDS
+from ..blas import on_one_blas_thread
 from ..cleanup.steps import DEFAULT_CLAMP_DEG, Cleanup, CleanupSettings, RowsAndClips, clean_up
 from ..errors import PcaBlendError
 from ..motion.clip import Clip
@@ -71,6 +72,7 @@ class BlendResult:
         return self.pair.notes + self.cleanup.notes
 
 
+@on_one_blas_thread
 def analyze_pair(pair: PreparedPair) -> Analysis:
     """METHOD.md steps 2-4: stack A and B, mean pose, eigen-decomposition, σ."""
     return fit_pca(pair.fit_a, pair.fit_b)
@@ -116,6 +118,7 @@ def result_name(clip_a: Clip, clip_b: Clip, recipe: Recipe, n_components: int) -
     return f"{name} n={n_components}" if uses_n(recipe) else name
 
 
+@on_one_blas_thread
 def blend_clips(clip_a: Clip, clip_b: Clip, settings: BlendSettings = BlendSettings(), *,
                 still: tuple[tuple[str, ...], tuple[str, ...]] = ((), ()),
                 carry_rotations: bool = False) -> BlendResult:
@@ -144,6 +147,7 @@ class PairConstants:
     base_feet: object = None  # the base's ankles the foot lock follows (`footlock.base_feet`; None: not known)
 
 
+@on_one_blas_thread
 def pair_constants(pair: PreparedPair) -> PairConstants:
     from ..cleanup.footlock import base_feet
     from ..cleanup.limits import basis_ranges
@@ -158,6 +162,7 @@ def pair_constants(pair: PreparedPair) -> PairConstants:
                          None if gait is None else base_feet(base, gait.feet))
 
 
+@on_one_blas_thread
 def finish_blend(pair: PreparedPair, analysis: Analysis, recipe: Recipe, n_components: int,
                  cleanup: CleanupSettings = CleanupSettings(), *, constants: PairConstants | None = None,
                  keep_raw: bool = True, carry_rotations: bool = False) -> BlendResult:

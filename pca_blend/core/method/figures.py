@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..blas import on_one_blas_thread
 from ..gait.contacts import foot_skate
 from ..motion.clip import Clip
 from ..rotations.so3 import geodesic_angle
@@ -134,6 +135,7 @@ def _rotation_figures(result: BlendResult) -> dict:
     }
 
 
+@on_one_blas_thread
 def blend_figures(result: BlendResult) -> dict:
     """Distances of the result to A and B (after alignment), foot skate over the base's contacts,
     and what the clean-up did; the blend before clean-up ("raw") side by side."""

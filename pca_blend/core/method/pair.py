@@ -18,6 +18,7 @@ import numpy as np
 
 from ..align.dtw import rotation_features
 from ..align.modes import ALIGN_MODES, DTW_BAND_SECONDS, Pairing, Timeline, align as align_frames
+from ..blas import on_one_blas_thread
 from ..errors import PcaBlendError
 from ..motion.clip import MAX_VALUE, Clip, JointRotations, check_frame_time, check_skeleton_bounds
 from ..gait.contacts import detect_contacts
@@ -201,6 +202,7 @@ def _gaits(clips: tuple[Clip, Clip], base: str, up: str, names, notes: list[str]
     return tuple(gaits), ""
 
 
+@on_one_blas_thread
 def prepare_pair(
     clip_a: Clip, clip_b: Clip, *, base: str = DEFAULT_BASE, frame_count: int | None = None,
     align: str = DEFAULT_ALIGN, align_facing: bool = True, space: str = DEFAULT_SPACE, up: str | None = None,
