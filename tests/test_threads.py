@@ -31,18 +31,40 @@ def test_the_batch_entry_points_ask_for_one_blas_thread_before_numpy_loads():
         assert text.index("one_blas_thread()") < text.index("interrupts")
 
 
-_PROBE_SINGLE = """
+# Each probe runs in a fresh Python with no thread count in its environment, numpy loaded,
+# and numpy's OpenBLAS on two threads (as it starts on a machine of two cores or more).
+_OPENBLAS_ON_TWO_THREADS = """
 import os, sys
 for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.pop(name, None)
 import numpy
-import pca_blend.threads as t
-before = t.blas_threads()
-if before is None:
+from pca_blend.core import blas
+if blas.blas_threads() is None:
     print("no OpenBLAS")
-    sys.exit(0)
-from pca_blend.core.blas import _openblas_threads
-_openblas_threads()[1](2)  # as OpenBLAS starts on a machine of two cores or more
+    raise SystemExit(0)
+blas._openblas_threads()[1](2)
+"""
+
+
+def _probe(body: str) -> list[str] | None:
+    """What the probe prints on its line starting "seen:" (bpy prints too), or None where
+    numpy has no OpenBLAS of its own."""
+    done = subprocess.run([sys.executable, "-c", _OPENBLAS_ON_TWO_THREADS + body], capture_output=True, text=True,
+                          check=True, cwd=ROOT)
+    if "no OpenBLAS" in done.stdout:
+        import numpy
+
+        assert "openblas" not in str(numpy.show_config(mode="dicts")).lower()  # only where it truly has none
+        return None
+    return next(line for line in done.stdout.splitlines() if line.startswith("seen:")).split()[1:]
+
+
+def test_the_add_ons_work_runs_on_one_blas_thread_and_gives_the_count_back():
+    """Inside Blender numpy is loaded already: `single_blas_thread` asks numpy's OpenBLAS for
+    one thread while the block runs and restores the count it had, also after an error, and
+    leaves a count set in the environment alone."""
+    seen = _probe("""
+import pca_blend.threads as t
 with t.single_blas_thread():
     inside = t.blas_threads()
     numpy.ones((200, 200)) @ numpy.ones((200, 200))
@@ -52,54 +74,12 @@ try:
         raise KeyError("raised inside")
 except KeyError:
     pass
-print(inside, after, t.blas_threads())
+after_error = t.blas_threads()
 os.environ["OPENBLAS_NUM_THREADS"] = "2"  # a count the user set: left alone
 with t.single_blas_thread():
-    print(t.blas_threads())
-"""
-
-
-def test_the_add_ons_work_runs_on_one_blas_thread_and_gives_the_count_back():
-    """Inside Blender numpy is loaded already: `single_blas_thread` asks numpy's OpenBLAS for
-    one thread while the block runs and restores the count it had, also after an error, and
-    leaves a count set in the environment alone."""
-    import numpy
-
-    done = subprocess.run([sys.executable, "-c", _PROBE_SINGLE], capture_output=True, text=True, check=True, cwd=ROOT)
-    lines = done.stdout.split()
-    if lines[:2] == ["no", "OpenBLAS"]:
-        assert "openblas" not in str(numpy.show_config(mode="dicts")).lower()  # only where it truly has none
-        return
-    assert lines == ["1", "2", "2", "2"]
-
-
-_PROBE_STEPS = """
-import os
-for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.pop(name, None)
-import numpy
-import pca_blend.threads as t
-from pca_blend.blender import modal
-if t.blas_threads() is None:
-    print("no OpenBLAS")
-    raise SystemExit(0)
-from pca_blend.core.blas import _openblas_threads
-_openblas_threads()[1](2)
-seen = []
-
-def work():
-    seen.append(t.blas_threads())
-    yield 0.5, "half"
-    seen.append(t.blas_threads())
-    return "made"
-
-assert modal.run_to_end(work()) == "made"
-runner = modal.StepRunner(work())
-runner.step()
-seen.append(t.blas_threads())  # between steps: Blender's own count
-runner.step()
-print("seen:", *seen, runner.value, t.blas_threads())
-"""
+    print("seen:", inside, after, after_error, t.blas_threads())
+""")
+    assert seen in (None, ["1", "2", "2", "2"])
 
 
 @pytest.mark.blender
@@ -107,25 +87,32 @@ def test_the_add_ons_steps_run_on_one_blas_thread_and_blender_gets_its_count_bac
     """Every long operation of the add-on (the panel's operators, Live, the batch's import)
     runs its steps through `modal`: each step on one BLAS thread, Blender's count in between."""
     pytest.importorskip("bpy")
-    done = subprocess.run([sys.executable, "-c", _PROBE_STEPS], capture_output=True, text=True, check=True, cwd=ROOT)
-    if "no OpenBLAS" in done.stdout:
-        return
-    seen = next(line for line in done.stdout.splitlines() if line.startswith("seen:"))  # (bpy prints too)
-    assert seen.split()[1:] == ["1", "1", "1", "2", "1", "made", "2"]
+    seen = _probe("""
+from pca_blend.blender import modal
+seen = []
+
+def work():
+    seen.append(blas.blas_threads())
+    yield 0.5, "half"
+    seen.append(blas.blas_threads())
+    return "made"
+
+assert modal.run_to_end(work()) == "made"
+runner = modal.StepRunner(work())
+runner.step()
+seen.append(blas.blas_threads())  # between steps: Blender's own count
+runner.step()
+print("seen:", *seen, runner.value, blas.blas_threads())
+""")
+    assert seen in (None, ["1", "1", "1", "2", "1", "made", "2"])
 
 
-_PROBE_CORE = """
-import os
-for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.pop(name, None)
-import numpy
-from pca_blend.core import blas
+def test_the_cores_entry_points_run_on_one_blas_thread_and_give_the_count_back():
+    """`blend_clips` (and the other entry points of `method`) hold numpy's OpenBLAS to one
+    thread while they work, for a caller whose numpy kept OpenBLAS's default threads."""
+    seen = _probe("""
 from pca_blend.core.io.bvh import read_bvh
 from pca_blend.core.method import blend, figures
-if blas.blas_threads() is None:
-    print("no OpenBLAS")
-    raise SystemExit(0)
-blas._openblas_threads()[1](2)
 seen = []
 fit = blend.fit_pca
 blend.fit_pca = lambda *rows: (seen.append(blas.blas_threads()), fit(*rows))[1]
@@ -133,14 +120,5 @@ result = blend.blend_clips(read_bvh("sample_bvh/walk_a.bvh"), read_bvh("sample_b
 seen.append(blas.blas_threads())
 figures.blend_figures(result)
 print("seen:", *seen, blas.blas_threads())
-"""
-
-
-def test_the_cores_entry_points_run_on_one_blas_thread_and_give_the_count_back():
-    """`blend_clips` (and the other entry points of `method`) hold numpy's OpenBLAS to one
-    thread while they work, for a caller whose numpy kept OpenBLAS's default threads."""
-    done = subprocess.run([sys.executable, "-c", _PROBE_CORE], capture_output=True, text=True, check=True, cwd=ROOT)
-    if "no OpenBLAS" in done.stdout:
-        return
-    seen = next(line for line in done.stdout.splitlines() if line.startswith("seen:"))
-    assert seen.split()[1:] == ["1", "2", "2"]
+""")
+    assert seen in (None, ["1", "2", "2"])
