@@ -93,6 +93,19 @@ def test_split_thigh_and_shin_give_the_first_segments():
     assert (names[left.hip], names[left.knee], names[left.ankle]) == ("DEF-thigh.L", "DEF-shin.L", "DEF-foot.L")
 
 
+@pytest.mark.parametrize("make", [quadruped, rigify], ids=["quadruped", "rigify"])
+def test_bones_named_as_blender_names_new_ones_are_bones_not_segments(make):
+    """A rig whose bones kept Blender's names for new bones ('Bone', 'Bone.001', ... over the
+    whole rig, under a still top joint) finds the same feet as with its own names: those
+    numbers branch, where a split bone's segments make one chain."""
+    rig = make()
+    own = find_feet(rig.skeleton)
+    names = {j.name: "Bone" if i == 0 else f"Bone.{i:03d}" for i, j in enumerate(rig.skeleton.joints)}
+    renamed = Skeleton(tuple(replace(j, name=names[j.name]) for j in rig.skeleton.joints))
+    found = find_feet(renamed)
+    assert [(f.hip, f.knee, f.ankle, f.toe) for f in found] == [(f.hip, f.knee, f.ankle, f.toe) for f in own]
+
+
 def with_joint_inserted(rig: Rig, name: str, parent: str, offset) -> Skeleton:
     """The rig with a joint inserted below ``parent``, taking over its children."""
     joints = list(rig.skeleton.joints)

@@ -91,18 +91,29 @@ def leg_part(name: str) -> tuple[str | None, str | None]:
 def continues_parent(skeleton: Skeleton, index: int) -> bool:
     """Whether a joint is a further segment of its parent's bone, named as Blender and
     Rigify number split bones: ``DEF-thigh.L.001`` (and ``.002`` below it) under
-    ``DEF-thigh.L``."""
+    ``DEF-thigh.L``.
+
+    A split bone is one chain: each segment the only joint of that name under the one
+    before. Where a joint has several children of that name, the numbers are Blender's
+    for new bones of one name (``Bone``, ``Bone.001``, ... over a whole rig), not segments."""
     match = _NUMBERED.fullmatch(skeleton.joints[index].name)
     if match is None:
         return False
     base = match.group(1)
+
+    def of_base(joint: int) -> bool:
+        name = skeleton.joints[joint].name
+        numbered = _NUMBERED.fullmatch(name)
+        return name == base or (numbered is not None and numbered.group(1) == base)
+
     parent = skeleton.joints[index].parent
     while parent >= 0:
+        if sum(of_base(child) for child in skeleton.children_of(parent)) > 1:
+            return False  # a branching of that name: bones named alike, not one bone's segments
         name = skeleton.joints[parent].name
         if name == base:
             return True
-        above = _NUMBERED.fullmatch(name)
-        if above is None or above.group(1) != base:
+        if not of_base(parent):
             return False
         parent = skeleton.joints[parent].parent
     return False
