@@ -29,7 +29,7 @@ from typing import NoReturn
 import numpy as np
 
 from . import __version__
-from .threads import single_blas_thread
+from .core.blas import single_blas_thread
 from .core.io import interrupts, temporaries
 from .core.io.atomic import check_free_space, check_writable, staged_outputs
 from .core.io.inputs import check_frames

@@ -19,7 +19,7 @@ from __future__ import annotations
 import os
 import sys
 
-from .core.blas import THREAD_VARIABLES, blas_threads, single_blas_thread  # noqa: F401  (for the Blender layer)
+from .core.blas import THREAD_VARIABLES
 
 
 def one_blas_thread() -> bool:

@@ -64,7 +64,7 @@ def test_the_add_ons_work_runs_on_one_blas_thread_and_gives_the_count_back():
     one thread while the block runs and restores the count it had, also after an error, and
     leaves a count set in the environment alone."""
     seen = _probe("""
-import pca_blend.threads as t
+import pca_blend.core.blas as t
 with t.single_blas_thread():
     inside = t.blas_threads()
     numpy.ones((200, 200)) @ numpy.ones((200, 200))

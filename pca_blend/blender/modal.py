@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Generator
 
-from ..threads import single_blas_thread
+from ..core.blas import single_blas_thread
 
 Steps = Generator[tuple[float, str], None, object]
 Progress = Callable[[float, str], None]
@@ -24,7 +24,7 @@ VIEW_EVENTS = frozenset({"MIDDLEMOUSE", "WHEELUPMOUSE", "WHEELDOWNMOUSE", "TRACK
 
 
 def run_to_end(steps: Steps, progress: Progress | None = None):
-    """Run every step now (numpy's BLAS on one thread: `threads.single_blas_thread`); what the
+    """Run every step now (numpy's BLAS on one thread: `core.blas.single_blas_thread`); what the
     work returns."""
     with single_blas_thread():
         while True:

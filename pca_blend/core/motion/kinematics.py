@@ -139,7 +139,7 @@ def _joint_transform(clip: Clip, index: int, parent: tuple[np.ndarray, np.ndarra
         if channel in POSITION_CHANNELS:
             translation[:, POSITION_CHANNELS.index(channel)] = clip.motion[:, column]
     local = local_rotations(clip, index)
-    carried = not local.flags.writeable  # the clip's own (`Clip.known_rotations`): not written over
+    carried = local is clip.known_rotations(index)  # the clip's own: not written over
     if parent is not None:
         parent_position, parent_orientation = parent
         orientation = np.empty(local.shape) if carried else local
